@@ -1,0 +1,10 @@
+# For tests: a few PPO iterations.
+defaults:
+  - budget_schema
+
+name: tiny
+threshold: 0.9
+max_steps: 3000
+success_window: 4
+rejection_offset: 1000
+checkpoint_every: 1000

@@ -1,0 +1,4 @@
+defaults:
+  - curriculum_schema
+
+rule: random

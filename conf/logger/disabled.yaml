@@ -1,0 +1,5 @@
+defaults:
+  - logger_schema
+
+backend: none
+mode: disabled

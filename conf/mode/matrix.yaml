@@ -1,0 +1,4 @@
+defaults:
+  - mode_schema
+
+name: matrix

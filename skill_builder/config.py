@@ -1,0 +1,143 @@
+"""Structured-config schemas for every Hydra group, registered in the ConfigStore.
+
+Each group's YAML files in `conf/` extend these schemas, so an unknown key or a value of
+the wrong type is an error at composition time, never a silent default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, OmegaConf
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+MODES = ("train", "transfer", "matrix", "plan", "continual", "report")
+RULES = ("optimal", "pessimal", "random", "scratch")
+
+
+@dataclass
+class TaskSetConfig:
+    name: str = MISSING
+    tasks: list[str] = MISSING
+
+
+@dataclass
+class PPOConfig:
+    policy_net: list[int] = field(default_factory=lambda: [128, 128])
+    value_net: list[int] = field(default_factory=lambda: [128, 128])
+    activation: str = "tanh"
+    n_envs: int = 8
+    vec_env: str = "dummy"
+    n_steps: int = 500
+    batch_size: int = 1000
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    log_std_init: float = 0.0
+    normalize_obs: bool = True
+    normalize_reward: bool = True
+    clip_obs: float = 10.0
+    torch_threads: int = 1
+
+
+@dataclass
+class BudgetConfig:
+    name: str = MISSING
+    threshold: float = 0.9
+    max_steps: int = 12_000_000
+    success_window: int = 40
+    rejection_offset: int = 1_200_000
+    # Keep training past `threshold` until this success rate, so one run also records the
+    # steps to higher thresholds (the frontier). null = stop at `threshold`.
+    stop_at: float | None = None
+    frontier: list[float] = field(default_factory=lambda: [0.8, 0.85, 0.9, 0.95])
+    checkpoint_every: int = 100_000
+
+
+@dataclass
+class TransferConfig:
+    warmup: bool = True
+    warmup_steps: int = 4000
+    warmup_max_epochs: int = 500
+    warmup_tol: float = 1e-3
+    warmup_patience: int = 10
+    warmup_lr: float = 1e-3
+    warmup_batch_size: int = 500
+    value_init: str = "fresh"  # fresh | base
+    rejection: bool = True
+    base_seed: int | None = None  # seed of the base skill to clone; null = the run's seed
+
+
+@dataclass
+class CurriculumConfig:
+    rule: str = "optimal"
+    seed: int | None = None  # for `random`; null = the run's seed
+
+
+@dataclass
+class LoggerConfig:
+    backend: str = "wandb"  # wandb | none
+    mode: str = "offline"  # offline | online | disabled
+    project: str = "skill-builder"
+    entity: str | None = None
+    group: str | None = None
+    log_every: int = 20_000  # env steps between progress lines
+
+
+@dataclass
+class ModeConfig:
+    name: str = "continual"
+
+
+@dataclass
+class EnvConfig:
+    goal_seed: int = 0  # which 50 goal variations (metaworld.MT1 seed)
+    goal_index: int | None = None  # freeze one goal; null = resample on every reset
+
+
+@dataclass
+class Config:
+    mode: ModeConfig = field(default_factory=ModeConfig)
+    task_set: TaskSetConfig = field(default_factory=TaskSetConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
+    transfer: TransferConfig = field(default_factory=TransferConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    task: str | None = None
+    base: str = "scratch"
+    target: str | None = None
+    seed: int = 0
+    outputs: str = "${sb_root:}/outputs"
+    store: str = "${outputs}/store"
+    matrix: str | None = None
+    force: bool = False
+    progress: bool = True
+
+
+def register() -> None:
+    """Register the schemas (idempotent) and the `sb_root` resolver."""
+    if not OmegaConf.has_resolver("sb_root"):
+        OmegaConf.register_new_resolver("sb_root", lambda: str(PROJECT_ROOT))
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    cs.store(group="task_set", name="task_set_schema", node=TaskSetConfig)
+    cs.store(group="ppo", name="ppo_schema", node=PPOConfig)
+    cs.store(group="budget", name="budget_schema", node=BudgetConfig)
+    cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+    cs.store(group="mode", name="mode_schema", node=ModeConfig)
+    cs.store(group="curriculum", name="curriculum_schema", node=CurriculumConfig)
+
+
+def to_container(cfg: Any) -> dict[str, Any]:
+    """The resolved config as plain Python containers (for JSON, wandb and subprocesses)."""
+    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)  # type: ignore[return-value]

@@ -1,0 +1,102 @@
+"""Run records: the learning curve (CSV) and the result (JSON) every run writes.
+
+Layout inside a store::
+
+    runs/<base>__<target>/seed<k>/record.json   the result (see RunRecord)
+    runs/<base>__<target>/seed<k>/curve.csv     one row per batch of finished episodes
+    skills/<skill id>/                          see skills.py
+
+This module is plain data: no SB3 or MuJoCo, so analysis can read records copied from a cluster.
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .io import read_json, write_atomic, write_json
+
+CURVE_COLUMNS = ["env_steps", "episodes", "success_rate", "mean_return", "window_full", "wall_time"]
+OUTCOMES = ("success", "rejected", "budget")
+
+
+@dataclass
+class RunRecord:
+    """The result of one run: scratch (base = 'scratch') or a transfer base -> target."""
+
+    task: str
+    base: str
+    seed: int
+    outcome: str  # success | rejected | budget
+    cost: int | None  # env steps until the threshold was first reached (warm-up included)
+    env_steps: int  # env steps the run used in all (warm-up included)
+    threshold: float
+    threshold_steps: dict[str, int | None] = field(default_factory=dict)
+    final_success_rate: float | None = None
+    rejected_at: int | None = None
+    warmup_steps: int = 0
+    warmup: dict[str, Any] | None = None
+    wall_time: float = 0.0
+    steps_per_second: float = 0.0
+    skill: str | None = None
+    base_skill: str | None = None
+    config_hash: str = ""
+    config: dict[str, Any] = field(default_factory=dict)
+    created: float = field(default_factory=time.time)
+    kind: str = "run"
+
+    @property
+    def pair(self) -> str:
+        return f"{self.base}->{self.task}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunRecord:
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+
+def run_dir(store: Path, base: str, task: str, seed: int) -> Path:
+    """Where the record of base -> task with `seed` lives in a store."""
+    return Path(store) / "runs" / f"{base}__{task}" / f"seed{seed}"
+
+
+def write_record(directory: Path, record: RunRecord, curve: pd.DataFrame) -> None:
+    """Write curve.csv, then record.json (the record's presence marks a finished run)."""
+    buf = io.StringIO()
+    curve.reindex(columns=CURVE_COLUMNS).to_csv(buf, index=False)
+    write_atomic(Path(directory) / "curve.csv", buf.getvalue())
+    write_json(Path(directory) / "record.json", record.to_dict())
+
+
+def read_record(directory: Path) -> RunRecord:
+    """Read a run's record.json (raises UserError if corrupted, FileNotFoundError if absent)."""
+    return RunRecord.from_dict(read_json(Path(directory) / "record.json"))
+
+
+def read_curve(directory: Path) -> pd.DataFrame:
+    """Read a run's learning curve."""
+    return pd.read_csv(Path(directory) / "curve.csv")
+
+
+def iter_record_dirs(root: Path) -> list[Path]:
+    """Every folder under `root` holding a record.json, sorted."""
+    return sorted(p.parent for p in Path(root).rglob("record.json"))
+
+
+def first_reached(curve: pd.DataFrame, threshold: float, window_full: bool = True) -> int | None:
+    """The first env step at which the curve's success rate reached `threshold`."""
+    if curve.empty:
+        return None
+    rows = curve
+    if window_full and "window_full" in curve:
+        rows = curve[curve["window_full"].astype(bool)]
+    hit = rows[rows["success_rate"] >= threshold - 1e-12]
+    return None if hit.empty else int(hit["env_steps"].iloc[0])
