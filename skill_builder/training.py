@@ -46,10 +46,12 @@ class RunSpec:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def config_hash(ppo: PPOConfig, budget: BudgetConfig, transfer: TransferConfig, env: EnvConfig) -> str:
+def config_hash(
+    ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: TransferConfig | None = None
+) -> str:
     """A short hash of what determines a run's result (not paths, not logging)."""
-    body = json.dumps([asdict(ppo), asdict(budget), asdict(transfer), asdict(env)], sort_keys=True)
-    return hashlib.sha256(body.encode()).hexdigest()[:12]
+    parts = [asdict(ppo), asdict(budget), asdict(env)] + ([asdict(transfer)] if transfer else [])
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
@@ -202,7 +204,7 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
         wall_time=wall,
         steps_per_second=env_steps / max(wall, 1e-9),
         base_skill=spec.base_skill.id if spec.base_skill else None,
-        config_hash=config_hash(spec.ppo, budget, spec.transfer, spec.env),
+        config_hash=config_hash(spec.ppo, budget, spec.env, spec.transfer if transfer else None),
         config=spec.config,
     )
     if spec.save_skill == "always" or (spec.save_skill == "success" and outcome == "success"):

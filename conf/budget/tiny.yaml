@@ -4,7 +4,7 @@ defaults:
 
 name: tiny
 threshold: 0.9
-max_steps: 3000
+max_steps: 5000
 success_window: 4
 rejection_offset: 1000
 checkpoint_every: 1000

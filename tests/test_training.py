@@ -1,0 +1,115 @@
+"""Real PPO on real Meta-World: runs write records and skills; the stop callback is exact."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from stable_baselines3 import PPO
+
+from skill_builder.callbacks import RecordLearningCurve, StopTrainingOnSuccessRate
+from skill_builder.config import PPOConfig
+from skill_builder.records import read_curve, read_record, run_dir
+from skill_builder.training import build_model
+
+from .conftest import TINY, cli
+
+
+def test_tiny_train_run_writes_record_curve_and_loadable_skill(store) -> None:
+    result = cli("mode=train", "task=reach-v3", *TINY, f"store={store}")
+    assert result.returncode == 0, result.stderr
+    directory = run_dir(store, "scratch", "reach-v3", 0)
+    record = read_record(directory)
+    assert record.task == "reach-v3" and record.base == "scratch" and record.seed == 0
+    assert record.outcome in ("success", "budget")
+    assert record.env_steps >= 5000 and record.steps_per_second > 0
+    assert record.config["ppo"]["n_envs"] == 2  # the resolved config travels with the record
+    curve = read_curve(directory)
+    assert list(curve.columns)[:4] == ["env_steps", "episodes", "success_rate", "mean_return"]
+    assert curve["env_steps"].is_monotonic_increasing and curve["episodes"].iloc[-1] == 10
+    skill_dir = store / "skills" / record.skill
+    model = PPO.load(skill_dir / "model.zip", device="cpu")  # plain SB3 loads it
+    assert model.observation_space.shape == (39,)
+    meta = json.loads((skill_dir / "meta.json").read_text())
+    assert meta["task"] == "reach-v3" and meta["env_steps"] == record.env_steps
+    assert np.load(skill_dir / "obs_rms.npz")["mean"].shape == (39,)
+
+
+def test_rerun_skips_a_finished_record(store) -> None:
+    args = ("mode=train", "task=reach-v3", *TINY, f"store={store}")
+    assert cli(*args).returncode == 0
+    first = (run_dir(store, "scratch", "reach-v3", 0) / "record.json").read_text()
+    again = cli(*args)
+    assert again.returncode == 0 and "skipping" in again.stdout + again.stderr
+    assert (run_dir(store, "scratch", "reach-v3", 0) / "record.json").read_text() == first
+
+
+class _Infos:
+    """Feeds hand-made episode ends to the real callbacks of a real (tiny) PPO model."""
+
+    def __init__(self) -> None:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from skill_builder.envs import env_factories
+
+        self.model = build_model(
+            PPOConfig(n_envs=1, policy_net=[8], value_net=[8]),
+            DummyVecEnv(env_factories("reach-v3", 0, 1)),
+            0,
+        )
+
+    def run(self, successes: list[bool], threshold: float, window: int) -> tuple[int | None, int]:
+        curve = RecordLearningCurve(window, [threshold])
+        stop = StopTrainingOnSuccessRate(curve, threshold)
+        for cb in (curve, stop):
+            cb.init_callback(self.model)
+        for i, s in enumerate(successes, start=1):
+            self.model.num_timesteps = 500 * i
+            infos = [{"episode": {"r": 1.0, "l": 500, "t": 0.0}, "is_success": s}]
+            for cb in (curve, stop):
+                cb.update_locals({"infos": infos})
+            curve.on_step()
+            if not stop.on_step():
+                return stop.reached_at, i
+        return None, len(successes)
+
+
+def test_stop_callback_stops_exactly_when_threshold_reached() -> None:
+    feed = _Infos()
+    # window 4, threshold 0.75: first full window with >= 3 successes is after episode 6
+    pattern = [True, False, False, True, True, True, True, True]
+    reached, episodes = feed.run(pattern, threshold=0.75, window=4)
+    assert (reached, episodes) == (3000, 6)
+
+
+def test_stop_callback_never_stops_below_threshold_or_before_window_full() -> None:
+    feed = _Infos()
+    assert feed.run([True, True, True], threshold=0.5, window=4) == (None, 3)
+    assert feed.run([True, False] * 10, threshold=0.9, window=4) == (None, 20)
+
+
+def test_reach_learns_to_90_percent_with_default_preset(store) -> None:
+    result = cli("mode=train", "task=reach-v3", "logger=disabled", "budget=demo", f"store={store}")
+    assert result.returncode == 0, result.stderr
+    directory = run_dir(store, "scratch", "reach-v3", 0)
+    record = read_record(directory)
+    assert record.outcome == "success", record
+    assert record.cost == record.env_steps <= 200_000
+    curve = pd.read_csv(directory / "curve.csv")
+    full = curve[curve["window_full"]]
+    # stopped at the first full window at >= 90%, not before
+    assert full["success_rate"].iloc[-1] >= 0.9
+    assert (full["success_rate"].iloc[:-1] < 0.9).all()
+    assert "steps to 0.9 success: " + str(record.cost) in result.stdout
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_different_seeds_different_curves(store, seed) -> None:
+    assert cli("mode=train", "task=reach-v3", *TINY, f"seed={seed}", f"store={store}").returncode == 0
+    other = 1 - seed
+    assert cli("mode=train", "task=reach-v3", *TINY, f"seed={other}", f"store={store}").returncode == 0
+    a = read_curve(run_dir(store, "scratch", "reach-v3", seed))
+    b = read_curve(run_dir(store, "scratch", "reach-v3", other))
+    assert not np.allclose(a["mean_return"], b["mean_return"])
