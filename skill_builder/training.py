@@ -144,9 +144,10 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
                 spec.transfer.warmup_batch_size,
             )
             log.info(
-                "value warm-up: %d steps, %d epochs, loss %.4f -> %.4f, explained variance %.3f -> %.3f",
+                "value warm-up: %d steps, %d epochs in %.1f s, loss %.4f -> %.4f, explained variance %.3f -> %.3f",
                 warm.env_steps,
                 warm.epochs,
+                warm.seconds,
                 warm.value_loss_before,
                 warm.value_loss_after,
                 warm.explained_variance_before,

@@ -4,6 +4,7 @@ policy update, so the first PPO advantages on the target task are meaningful."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -21,6 +22,7 @@ class WarmupStats:
     value_loss_after: float
     explained_variance_before: float
     explained_variance_after: float
+    seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -94,6 +96,7 @@ def warm_up_value_function(
     Only critic parameters get gradients, so the policy is left bit-identical. Converged
     means the full-batch loss improved by less than `tol` (relative) for `patience` epochs.
     """
+    t0 = time.time()
     batch = collect(model, venv, n_steps)
     T, n_envs = batch.rewards.shape
     policy = model.policy
@@ -119,8 +122,9 @@ def warm_up_value_function(
     target = targets()
     loss_before, ev_before = full_loss(target)
     best, stale, epochs = loss_before, 0, 0
+    target_epochs = range(1, max_epochs + 1)
     n = T * n_envs
-    for epochs in range(1, max_epochs + 1):
+    for epochs in target_epochs:  # noqa: B007 (epochs is reported)
         for idx in np.array_split(rng.permutation(n), max(1, n // batch_size)):
             pred = policy.predict_values(obs[idx]).flatten()
             loss = th.mean((pred - target[idx]) ** 2)
@@ -136,4 +140,4 @@ def warm_up_value_function(
             if stale >= patience:
                 break
     loss_after, ev_after = full_loss(target)
-    return WarmupStats(T * n_envs, epochs, loss_before, loss_after, ev_before, ev_after)
+    return WarmupStats(T * n_envs, epochs, loss_before, loss_after, ev_before, ev_after, time.time() - t0)

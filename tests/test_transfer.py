@@ -1,0 +1,133 @@
+"""Transfer: value warm-up, the rejection rule, and the transfer job on real Meta-World."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch as th
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from skill_builder.callbacks import RecordLearningCurve, RejectIfBehindScratch
+from skill_builder.config import PPOConfig
+from skill_builder.envs import env_factories
+from skill_builder.io import file_sha256
+from skill_builder.records import read_record, run_dir, write_record
+from skill_builder.training import build_model
+from skill_builder.warmup import mc_returns, warm_up_value_function
+
+from .conftest import TINY, cli, snapshot
+
+
+def test_mc_returns_bootstrap_at_truncation_and_batch_end() -> None:
+    rewards = np.array([[1.0], [1.0], [1.0], [1.0]])
+    dones = np.array([[False], [True], [False], [False]])
+    boot = np.array([[0.0], [10.0], [0.0], [20.0]])  # V of the obs after each step
+    g = mc_returns(rewards, dones, boot, gamma=0.5)
+    # steps 0-1: episode truncated after step 1 -> tail V=10; steps 2-3: batch end -> V=20
+    assert g[:, 0].tolist() == [1 + 0.5 * (1 + 0.5 * 10), 1 + 0.5 * 10, 1 + 0.5 * (1 + 0.5 * 20), 1 + 0.5 * 20]
+
+
+def test_warmup_fits_value_and_leaves_policy_bit_identical() -> None:
+    th.manual_seed(0)
+    venv = VecNormalize(DummyVecEnv(env_factories("drawer-close-v3", 0, 2)), gamma=0.99)
+    model = build_model(PPOConfig(n_envs=2, policy_net=[32, 32], value_net=[32, 32]), venv, 0)
+    actor_before = {k: v.clone() for k, v in model.policy.state_dict().items() if not k.startswith(("value", "mlp_extractor.value"))}
+    stats = warm_up_value_function(model, venv, n_steps=1000, max_epochs=200, tol=1e-3, patience=10)
+    after = model.policy.state_dict()
+    assert all(th.equal(v, after[k]) for k, v in actor_before.items())
+    assert stats.env_steps == 1000
+    assert stats.value_loss_after < 0.5 * stats.value_loss_before
+    assert stats.explained_variance_after > max(stats.explained_variance_before, 0.5)
+
+
+def _feed(reject: RejectIfBehindScratch, curve: RecordLearningCurve, model, returns: list[float], every: int) -> int | None:
+    for cb in (curve, reject):
+        cb.init_callback(model)
+    for i, r in enumerate(returns, start=1):
+        model.num_timesteps = every * i
+        infos = [{"episode": {"r": r, "l": 500, "t": 0.0}, "is_success": False}]
+        for cb in (curve, reject):
+            cb.update_locals({"infos": infos})
+        curve.on_step()
+        if not reject.on_step():
+            return reject.rejected_at
+    return None
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    return build_model(PPOConfig(n_envs=1, policy_net=[8], value_net=[8]), DummyVecEnv(env_factories("reach-v3", 0, 1)), 0)
+
+
+def test_rejection_triggers_when_behind_shifted_scratch_curve(small_model) -> None:
+    scratch = pd.DataFrame({"env_steps": [1000, 2000, 3000, 4000, 5000], "mean_return": [10, 20, 30, 40, 50]})
+    curve = RecordLearningCurve(window=1)
+    reject = RejectIfBehindScratch(curve, scratch["env_steps"], scratch["mean_return"], offset=2000)
+    # transfer returns flat at 25: at t=4000 the reference is scratch(2000)=20 (ok), at t=5000 it is 30
+    assert _feed(reject, curve, small_model, [25, 25, 25, 25, 25, 25], every=1000) == 5000
+    assert reject.reference == pytest.approx(30)
+
+
+def test_rejection_never_triggers_before_offset_or_when_keeping_up(small_model) -> None:
+    scratch = pd.DataFrame({"env_steps": [1000, 2000, 3000, 4000], "mean_return": [10, 20, 30, 40]})
+    curve = RecordLearningCurve(window=1)
+    reject = RejectIfBehindScratch(curve, scratch["env_steps"], scratch["mean_return"], offset=3000)
+    # far below scratch early on, but nothing is compared before t = offset; then keeps up
+    assert _feed(reject, curve, small_model, [0, 0, 11, 21, 31, 41, 41], every=1000) is None
+
+
+@pytest.fixture(scope="module")
+def trained_store(tmp_path_factory):
+    store = tmp_path_factory.mktemp("transfer") / "store"
+    for task in ("reach-v3", "drawer-close-v3"):
+        assert cli("mode=train", f"task={task}", *TINY, f"store={store}").returncode == 0
+    return store
+
+
+def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> None:
+    base = read_record(run_dir(trained_store, "scratch", "reach-v3", 0))
+    base_files = {p.name: file_sha256(p) for p in (trained_store / "skills" / base.skill).iterdir()}
+    result = cli("mode=transfer", "base=reach-v3", "target=drawer-close-v3", *TINY, "transfer.rejection=false",
+                 f"store={trained_store}")
+    assert result.returncode == 0, result.stderr
+    record = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 0))
+    assert record.base == "reach-v3" and record.base_skill == base.skill
+    assert record.warmup_steps == 1000 and record.env_steps > record.warmup_steps
+    assert record.warmup["value_loss_after"] < record.warmup["value_loss_before"]
+    assert {p.name: file_sha256(p) for p in (trained_store / "skills" / base.skill).iterdir()} == base_files
+
+
+def test_diagonal_transfer_trains_at_least_one_iteration(trained_store) -> None:
+    result = cli("mode=transfer", "base=reach-v3", "target=reach-v3", *TINY, "transfer.rejection=false",
+                 "budget.success_window=2", "budget.threshold=0.01", f"store={trained_store}")
+    assert result.returncode == 0, result.stderr
+    record = read_record(run_dir(trained_store, "reach-v3", "reach-v3", 0))
+    assert record.env_steps >= record.warmup_steps + 1000  # one full rollout of 2 envs x 500 steps
+
+
+def test_forced_rejection_is_recorded(trained_store) -> None:
+    # replace drawer-close's scratch curve by one no transfer can keep up with
+    directory = run_dir(trained_store, "scratch", "drawer-close-v3", 1)
+    record = read_record(run_dir(trained_store, "scratch", "drawer-close-v3", 0))
+    record.seed = 1
+    write_record(directory, record, pd.DataFrame({"env_steps": [1000, 2000], "mean_return": [1e9, 1e9]}))
+    result = cli("mode=transfer", "base=reach-v3", "target=drawer-close-v3", *TINY, "seed=2",
+                 "transfer.base_seed=0", f"store={trained_store}")
+    assert result.returncode == 0, result.stderr
+    rejected = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 2))
+    assert rejected.outcome == "rejected" and rejected.cost is None
+    assert rejected.rejected_at == 2000  # the first curve row at t >= offset (1000) with episodes
+
+
+def test_missing_base_skill_names_the_command(store) -> None:
+    before = snapshot(store)
+    result = cli("mode=transfer", "base=window-open-v3", "target=drawer-open-v3", *TINY, f"store={store}")
+    assert result.returncode == 2
+    assert "mode=train task=window-open-v3" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert snapshot(store) == before
+
+
+def test_missing_scratch_record_is_a_clear_error(trained_store) -> None:
+    result = cli("mode=transfer", "base=reach-v3", "target=push-v3", *TINY, f"store={trained_store}")
+    assert result.returncode == 2 and "transfer.rejection=false" in result.stderr
