@@ -8,6 +8,7 @@ defaults:
   - logger: offline
   - curriculum: optimal
   - _self_
+  - optional sweep: null
   - optional experiment: null
 
 hydra:

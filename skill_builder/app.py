@@ -94,7 +94,7 @@ def mode_train(cfg: DictConfig) -> None:
 
 def mode_transfer(cfg: DictConfig) -> None:
     """Fine-tune a clone of `base`'s skill on `target`."""
-    from .runs import Settings, run_transfer, scratch_curve
+    from .runs import Settings, run_transfer
 
     if cfg.target is None:
         raise UserError("mode=transfer needs target=TASK (and base=TASK)")
@@ -104,8 +104,6 @@ def mode_transfer(cfg: DictConfig) -> None:
 
     def job(tracker: Tracker) -> Any:
         record = run_transfer(settings, cfg.base, cfg.target, cfg.seed, tracker)
-        reference = scratch_curve(settings, cfg.target)
-        del reference
         _summarise(tracker, record)
         return record
 
@@ -140,7 +138,150 @@ def mode_matrix(cfg: DictConfig) -> None:
     print(f"\nwrote {out}/costs.csv, ratios.csv, counts.csv ({len(records)} records)")
 
 
-MODES = {"train": mode_train, "transfer": mode_transfer, "matrix": mode_matrix}
+def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
+    """The cost matrix from matrix=PATH, else from the store (running what is missing)."""
+    from .costs import read_matrix
+    from .runs import ensure_matrix
+
+    if cfg.matrix:
+        return read_matrix(Path(cfg.matrix), settings.tasks)
+
+    def tracked(name: str, fn: Any) -> Any:
+        kind = name.split(":", 1)[0]
+        return _tracked(cfg, name, [kind], fn)
+
+    costs = ensure_matrix(settings, list(cfg.matrix_seeds), transfers=needs_transfers, tracker_for=tracked)
+    return censor_scratch(costs, settings.budget.max_steps)
+
+
+def censor_scratch(costs: Any, max_steps: int) -> Any:
+    """A task whose scratch runs never reached the threshold costs at least the budget: use
+    the budget there so it can still be planned (a censored cost, logged as a warning)."""
+    unreached = [t for t in costs.columns if costs.loc[SCRATCH, t] != costs.loc[SCRATCH, t]]
+    if unreached:
+        log.warning("scratch runs of %s never reached the threshold: planning with cost = budget (%d)",
+                    ", ".join(unreached), max_steps)
+        costs = costs.copy()
+        costs.loc[SCRATCH, unreached] = float(max_steps)
+    return costs
+
+
+def mode_plan(cfg: DictConfig) -> None:
+    """Plan a curriculum from a matrix; write curriculum.json into the run folder."""
+    from .costs import load_records
+    from .curriculum import plan
+    from .io import write_json
+
+    tasks = list(cfg.task_set.tasks)
+    if cfg.matrix:
+        from .costs import read_matrix
+
+        costs = read_matrix(Path(cfg.matrix), tasks)
+    else:
+        from .costs import cost_matrix
+
+        records, _ = load_records(Path(cfg.store))
+        if not records:
+            raise UserError(f"mode=plan needs matrix=PATH.csv or run records in {cfg.store}/runs")
+        costs = censor_scratch(cost_matrix(records, tasks)[0], cfg.budget.max_steps)
+    seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
+    curriculum = plan(costs, cfg.curriculum.rule, seed=seed, tasks=tasks)
+    path = output_dir() / "curriculum.json"
+    write_json(path, {"kind": "curriculum", **curriculum.to_dict(), "matrix": cfg.matrix})
+    print(curriculum.render())
+    print(f"\n{cfg.curriculum.rule}: predicted total {curriculum.predicted_cost:,.0f} env steps; wrote {path}")
+
+
+def mode_continual(cfg: DictConfig) -> None:
+    """Learn every task of the task set along the chosen curriculum, re-planning on rejection."""
+    from omegaconf import OmegaConf
+
+    from .continual import continual_dir, run_continual
+    from .runs import Settings
+
+    settings = Settings.from_cfg(cfg)
+    rule = cfg.curriculum.rule
+    costs = _costs_for(cfg, settings, needs_transfers=rule != "scratch")
+    plan_seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
+    evaluation = OmegaConf.to_object(cfg.evaluation)
+
+    def job(tracker: Tracker) -> Any:
+        summary = run_continual(settings, costs, rule, cfg.seed, plan_seed, evaluation, tracker)
+        tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
+        return summary
+
+    group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
+    tracker = make_tracker(cfg)
+    tracker.start(f"continual:{rule}:s{cfg.seed}", group, ["continual", rule], to_container(cfg))
+    code = 1
+    try:
+        summary = job(tracker)
+        root = continual_dir(settings.store, rule, cfg.seed)
+        figs = _continual_figures(summary, root, tracker)
+        code = 0
+    finally:
+        tracker.finish(code)
+    t = summary["totals"]
+    print(
+        f"continual ({rule}, seed {cfg.seed}) learned {len(summary['order'])} tasks: " + " -> ".join(summary["order"])
+    )
+    for task, info in summary["per_task"].items():
+        tries = ", ".join(f"{a['base']}:{a['outcome']}@{a['env_steps']:,}" for a in info["attempts"])
+        print(f"  {task:<26} from {info['base']:<26} {tries}")
+    print(
+        f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
+        f"{t['scratch']:,.0f}); rejections {t['rejections']}"
+    )
+    print(f"summary: {root / 'summary.json'}")
+    print(f"figures: {', '.join(str(p) for p in figs)}")
+
+
+def _continual_figures(summary: dict[str, Any], root: Path, tracker: Tracker) -> list[Path]:
+    from . import figures
+    from .continual import initial_curriculum
+
+    curve, bounds = figures.continual_curve(summary, root)
+    paths = [figures.plot_trees({summary["rule"]: initial_curriculum(summary)}, root / "curriculum.png")]
+    if not curve.empty:
+        paths.append(figures.plot_curves({summary["rule"]: curve}, root / "curves.png", bounds))
+    for p in paths:
+        tracker.image(f"figures/{Path(p).stem}", Path(p))
+    return [Path(p) for p in paths]
+
+
+def mode_report(cfg: DictConfig) -> None:
+    """Every figure and the summary table of a store, from its records alone."""
+    from .report import build_report
+
+    store = Path(cfg.store)
+    out = store / "report"
+    written = build_report(
+        store, out, list(cfg.task_set.tasks), list(cfg.budget.frontier), cfg.budget.threshold, cfg.budget.max_steps
+    )
+
+    def job(tracker: Tracker) -> None:
+        import pandas as pd
+
+        for key, path in written.items():
+            if path.suffix == ".png":
+                tracker.image(f"report/{key}", path)
+        for name in ("ratios", "costs", "summary_table"):
+            if (out / f"{name}.csv").exists():
+                tracker.table(f"report/{name}", pd.read_csv(out / f"{name}.csv"))
+
+    _tracked(cfg, f"report:{cfg.task_set.name}", ["report"], job)
+    print((out / "summary.md").read_text())
+    print("wrote " + ", ".join(str(p) for p in written.values()))
+
+
+MODES = {
+    "train": mode_train,
+    "transfer": mode_transfer,
+    "matrix": mode_matrix,
+    "plan": mode_plan,
+    "continual": mode_continual,
+    "report": mode_report,
+}
 
 
 @hydra.main(version_base="1.3", config_path=str(PROJECT_ROOT / "conf"), config_name="config")

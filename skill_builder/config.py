@@ -29,12 +29,12 @@ class PPOConfig:
     policy_net: list[int] = field(default_factory=lambda: [128, 128])
     value_net: list[int] = field(default_factory=lambda: [128, 128])
     activation: str = "tanh"
-    n_envs: int = 8
+    n_envs: int = 4
     vec_env: str = "dummy"
-    n_steps: int = 500
-    batch_size: int = 1000
+    n_steps: int = 250
+    batch_size: int = 250
     n_epochs: int = 10
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -93,6 +93,12 @@ class LoggerConfig:
 
 
 @dataclass
+class EvalConfig:
+    episodes: int = 20  # episodes per skill when re-evaluating stored skills (forgetting)
+    deterministic: bool = False
+
+
+@dataclass
 class ModeConfig:
     name: str = "continual"
 
@@ -113,13 +119,15 @@ class Config:
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
     task: str | None = None
     base: str = "scratch"
     target: str | None = None
     seed: int = 0
     outputs: str = "${sb_root:}/outputs"
     store: str = "${outputs}/store"
-    matrix: str | None = None
+    matrix: str | None = None  # a costs.csv for planning; null = build it from the store
+    matrix_seeds: list[int] = field(default_factory=lambda: [0])  # seeds of the runs a missing matrix needs
     force: bool = False
     progress: bool = True
 
@@ -128,6 +136,8 @@ def register() -> None:
     """Register the schemas (idempotent) and the `sb_root` resolver."""
     if not OmegaConf.has_resolver("sb_root"):
         OmegaConf.register_new_resolver("sb_root", lambda: str(PROJECT_ROOT))
+    if not OmegaConf.has_resolver("sb_join"):
+        OmegaConf.register_new_resolver("sb_join", lambda items: ",".join(str(i) for i in items))
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(group="task_set", name="task_set_schema", node=TaskSetConfig)

@@ -128,9 +128,7 @@ def read_matrix(path: Path, tasks: list[str] | None = None) -> pd.DataFrame:
                     f"matrix file {path}: non-numeric cost '{cell}' at {base} -> {task}; costs are env steps"
                 ) from None
             if value < 0 or not np.isfinite(value):
-                raise UserError(
-                    f"matrix file {path}: bad cost {cell} at {base} -> {task}; costs must be >= 0"
-                )
+                raise UserError(f"matrix file {path}: bad cost {cell} at {base} -> {task}; costs must be >= 0")
             costs.loc[base, task] = value
     if tasks is not None:
         missing = [t for t in tasks if t not in costs.columns]

@@ -111,9 +111,7 @@ def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.D
     if SCRATCH not in index:
         raise UserError(f"cost matrix has no '{SCRATCH}' row; rows are {', '.join(index) or 'none'}")
     if SCRATCH in columns:
-        raise UserError(
-            f"cost matrix has a '{SCRATCH}' column; columns must be tasks ('{SCRATCH}' is a base)"
-        )
+        raise UserError(f"cost matrix has a '{SCRATCH}' column; columns must be tasks ('{SCRATCH}' is a base)")
     if tasks is not None:
         tasks = [str(t) for t in tasks]
         if SCRATCH in tasks or len(set(tasks)) != len(tasks):
@@ -143,9 +141,7 @@ def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.D
             if cell is None or (not isinstance(cell, str) and pd.isna(cell)):
                 continue
             if isinstance(cell, bool | np.bool_) or not isinstance(cell, numbers.Real):
-                raise UserError(
-                    f"cost matrix has a non-numeric cost {cell!r} at {base} -> {task}; costs are env steps"
-                )
+                raise UserError(f"cost matrix has a non-numeric cost {cell!r} at {base} -> {task}; costs are env steps")
             value = float(cell)
             if not math.isfinite(value) or value < 0:
                 raise UserError(
@@ -197,10 +193,7 @@ def plan(
 
     def usable(base: str, target: str) -> bool:
         return (
-            base != target
-            and base in C.index
-            and not math.isnan(C.at[base, target])
-            and (base, target) not in removed
+            base != target and base in C.index and not math.isnan(C.at[base, target]) and (base, target) not in removed
         )
 
     if rule == "scratch":
@@ -228,8 +221,7 @@ def _check_learned(learned: dict[str, str], tasks: list[str]) -> None:
             raise UserError(f"learned task '{task}' is not in the cost matrix; tasks: {', '.join(tasks)}")
         if base != SCRATCH and base not in seen:
             raise UserError(
-                f"learned task '{task}' has base '{base}', which is neither '{SCRATCH}' "
-                "nor a task learned before it"
+                f"learned task '{task}' has base '{base}', which is neither '{SCRATCH}' nor a task learned before it"
             )
         seen.add(task)
 

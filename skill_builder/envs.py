@@ -93,9 +93,7 @@ def env_factories(
     task: str, seed: int, n_envs: int, goal_seed: int = 0, goal_index: int | None = None
 ) -> list[Callable[[], gym.Env]]:
     """Picklable env factories (plain arguments only: envs must never be pickled)."""
-    return [
-        functools.partial(_make, task, env_seed(seed, rank), goal_seed, goal_index) for rank in range(n_envs)
-    ]
+    return [functools.partial(_make, task, env_seed(seed, rank), goal_seed, goal_index) for rank in range(n_envs)]
 
 
 def make_vec_env(

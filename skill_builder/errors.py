@@ -24,9 +24,7 @@ def one_line(ex: BaseException) -> str:
     if missing and any(ln.startswith("Available options") for ln in lines):
         group, value = missing.groups()
         start = next(i for i, ln in enumerate(lines) if ln.startswith("Available options"))
-        options = [
-            ln for ln in lines[start + 1 :] if not ln.startswith("full_key") and not ln.endswith("_schema")
-        ]
+        options = [ln for ln in lines[start + 1 :] if not ln.startswith("full_key") and not ln.endswith("_schema")]
         return f"unknown {group} '{value}'; allowed: {', '.join(options)}"
     struct = next((ln for ln in lines if "is not in struct" in ln), None)
     if struct:

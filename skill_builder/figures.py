@@ -134,9 +134,7 @@ def plot_ratio_heatmap(
     ax = fig.subplots()
     image = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto", interpolation="nearest")
     label = short_name if short_labels else str
-    ax.set_xticks(
-        range(n_c), [label(c) for c in cols], rotation=40, ha="right", rotation_mode="anchor", fontsize=8
-    )
+    ax.set_xticks(range(n_c), [label(c) for c in cols], rotation=40, ha="right", rotation_mode="anchor", fontsize=8)
     ax.set_yticks(range(n_r), [label(r) for r in rows], fontsize=8)
     ax.set_xlabel("target", fontsize=9)
     ax.set_ylabel("base", fontsize=9)
@@ -329,9 +327,7 @@ def plot_trees(curricula: Mapping[str, Any], path: Path | str, names: Sequence[s
 # --------------------------------------------------------------------------- frontier
 
 
-def plot_frontier(
-    predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFrame | None, path: Path | str
-) -> Path:
+def plot_frontier(predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFrame | None, path: Path | str) -> Path:
     """Total env steps against the success threshold, one colour per rule: the planner's
     prediction dashed with mean ± std error bars, the measured continual runs as solid markers
     with error bars (frames as returned by metrics.frontier_stats; either may be None)."""
@@ -459,9 +455,7 @@ def continual_curve(
     env_steps (cumulative), local_steps, success_rate, mean_return, task, base, outcome, attempt."""
     summary_dir = Path(summary_dir)
     per_task = summary.get("per_task", {})
-    order = list(
-        summary.get("order") or summary.get("curriculum", {}).get("order") or summary.get("tasks") or []
-    )
+    order = list(summary.get("order") or summary.get("curriculum", {}).get("order") or summary.get("tasks") or [])
     order += [t for t in summary.get("tasks", []) if t not in order]
     order += [t for t in per_task if t not in order]
     attempts = [(task, a) for task in order if task in per_task for a in per_task[task].get("attempts", [])]
@@ -490,9 +484,7 @@ def continual_curve(
                         "env_steps": part["env_steps"].astype(float) + offset,
                         "local_steps": part["env_steps"].astype(float),
                         "success_rate": part["success_rate"].astype(float),
-                        "mean_return": part.get("mean_return", pd.Series(np.nan, index=part.index)).astype(
-                            float
-                        ),
+                        "mean_return": part.get("mean_return", pd.Series(np.nan, index=part.index)).astype(float),
                         "task": task,
                         "base": base,
                         "outcome": outcome,

@@ -96,11 +96,7 @@ def frontier_predicted(
                 continue
             for s in record_seeds:
                 costs = pooled if len(record_seeds) == 1 else _seed_matrix(records, s, tasks, thr, pooled)
-                rows.append(
-                    dict(
-                        rule=rule, threshold=thr, seed=int(s), total=_planned_total(costs, rule, None, tasks)
-                    )
-                )
+                rows.append(dict(rule=rule, threshold=thr, seed=int(s), total=_planned_total(costs, rule, None, tasks)))
     return pd.DataFrame(rows, columns=FRONTIER_COLUMNS)
 
 
@@ -223,9 +219,7 @@ def summary_table(summaries: list[dict[str, Any]], threshold: float | None = 0.9
     table = pd.DataFrame(
         {
             "total_mean": g["total"].mean(),
-            "total_std": g["total"].agg(
-                lambda x: float(np.std(x.dropna(), ddof=0)) if x.notna().any() else np.nan
-            ),
+            "total_std": g["total"].agg(lambda x: float(np.std(x.dropna(), ddof=0)) if x.notna().any() else np.nan),
             "n_seeds": g["total"].size().astype(int),
             "rejections_mean": g["rejections"].mean(),
             "wall_time_mean": g["wall_time"].mean(),
@@ -266,9 +260,7 @@ def to_markdown(df: pd.DataFrame) -> str:
 
     sep = (
         "|"
-        + "|".join(
-            ("-" * (w + 1) + ":") if num else ("-" * (w + 2)) for w, num in zip(widths, numeric, strict=True)
-        )
+        + "|".join(("-" * (w + 1) + ":") if num else ("-" * (w + 2)) for w, num in zip(widths, numeric, strict=True))
         + "|"
     )
     return "\n".join([line(cols), sep, *(line(r) for r in body)]) + "\n"

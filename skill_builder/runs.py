@@ -77,17 +77,13 @@ def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunR
             f"{directory} was made with other settings (config hash {record.config_hash}, now "
             f"{settings.hash_for(base)}); use another store= or force=true to rerun it"
         )
-    log.info(
-        "skipping %s->%s seed %d: finished record in %s (%s)", base, task, seed, directory, record.outcome
-    )
+    log.info("skipping %s->%s seed %d: finished record in %s (%s)", base, task, seed, directory, record.outcome)
     return record
 
 
 def scratch_curve(settings: Settings, task: str) -> Any:
     """The target's from-scratch reference curve: the mean over its scratch records."""
-    dirs = sorted(
-        p.parent for p in (settings.store / "runs" / f"{SCRATCH}__{task}").glob("seed*/record.json")
-    )
+    dirs = sorted(p.parent for p in (settings.store / "runs" / f"{SCRATCH}__{task}").glob("seed*/record.json"))
     dirs = [d for d in dirs if d.name[4:].isdigit()]
     return scratch_reference([read_curve(d) for d in dirs]) if dirs else None
 
@@ -156,3 +152,32 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
         config=settings.config,
     )
     return train_run(spec, tracker)
+
+
+def ensure_matrix(settings: Settings, seeds: list[int], transfers: bool = True, tracker_for: Any = None) -> Any:
+    """The cost matrix of the store, first running every missing scratch run (and, with
+    `transfers`, every missing base -> target run) of the task set for `seeds`."""
+    from .costs import cost_matrix, load_records
+
+    for seed in seeds:
+        for task in settings.tasks:
+            _with_tracker(
+                tracker_for, f"train:{task}:s{seed}", lambda tr, t=task, s=seed: run_scratch(settings, t, s, tr)
+            )
+        if transfers:
+            for base in settings.tasks:
+                for target in settings.tasks:
+                    _with_tracker(
+                        tracker_for,
+                        f"transfer:{base}->{target}:s{seed}",
+                        lambda tr, b=base, t=target, s=seed: run_transfer(settings, b, t, s, tr),
+                    )
+    records, _ = load_records(settings.store)
+    costs, _ = cost_matrix(records, settings.tasks)
+    return costs
+
+
+def _with_tracker(tracker_for: Any, name: str, fn: Any) -> Any:
+    if tracker_for is None:
+        return fn(None)
+    return tracker_for(name, fn)

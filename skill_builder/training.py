@@ -46,9 +46,7 @@ class RunSpec:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def config_hash(
-    ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: TransferConfig | None = None
-) -> str:
+def config_hash(ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: TransferConfig | None = None) -> str:
     """A short hash of what determines a run's result (not paths, not logging)."""
     parts = [asdict(ppo), asdict(budget), asdict(env)] + ([asdict(transfer)] if transfer else [])
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
@@ -247,7 +245,5 @@ def scratch_reference(curves: list[pd.DataFrame]) -> pd.DataFrame | None:
     if len(curves) == 1:
         return curves[0][["env_steps", "mean_return"]]
     grid = np.unique(np.concatenate([c["env_steps"].to_numpy() for c in curves]))
-    returns = np.mean(
-        [np.interp(grid, c["env_steps"], c["mean_return"].ffill().bfill()) for c in curves], axis=0
-    )
+    returns = np.mean([np.interp(grid, c["env_steps"], c["mean_return"].ffill().bfill()) for c in curves], axis=0)
     return pd.DataFrame({"env_steps": grid, "mean_return": returns})

@@ -31,9 +31,7 @@ def validate(cfg: Any) -> None:
     b = cfg.budget
     _require(0 < b.threshold <= 1, f"budget.threshold={b.threshold} is outside (0, 1]")
     _require(b.max_steps > 0, f"budget.max_steps={b.max_steps} must be a positive number of env steps")
-    _require(
-        b.success_window > 0, f"budget.success_window={b.success_window} must be a positive episode count"
-    )
+    _require(b.success_window > 0, f"budget.success_window={b.success_window} must be a positive episode count")
     _require(
         0 <= b.rejection_offset < b.max_steps,
         f"budget.rejection_offset={b.rejection_offset} must be in [0, budget.max_steps={b.max_steps})",
@@ -63,9 +61,7 @@ def validate(cfg: Any) -> None:
     )
 
     tr = cfg.transfer
-    _require(
-        tr.value_init in ("fresh", "base"), f"transfer.value_init '{tr.value_init}'; allowed: fresh, base"
-    )
+    _require(tr.value_init in ("fresh", "base"), f"transfer.value_init '{tr.value_init}'; allowed: fresh, base")
     _require(tr.warmup_steps > 0, f"transfer.warmup_steps={tr.warmup_steps} must be positive")
     _require(tr.warmup_max_epochs > 0, f"transfer.warmup_max_epochs={tr.warmup_max_epochs} must be positive")
     _require(
@@ -86,6 +82,4 @@ def validate(cfg: Any) -> None:
     )
     _require(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
     if cfg.env.goal_index is not None:
-        _require(
-            0 <= cfg.env.goal_index < 50, f"env.goal_index={cfg.env.goal_index} must be in [0, 50) or null"
-        )
+        _require(0 <= cfg.env.goal_index < 50, f"env.goal_index={cfg.env.goal_index} must be in [0, 50) or null")
