@@ -159,8 +159,11 @@ def censor_scratch(costs: Any, max_steps: int) -> Any:
     the budget there so it can still be planned (a censored cost, logged as a warning)."""
     unreached = [t for t in costs.columns if costs.loc[SCRATCH, t] != costs.loc[SCRATCH, t]]
     if unreached:
-        log.warning("scratch runs of %s never reached the threshold: planning with cost = budget (%d)",
-                    ", ".join(unreached), max_steps)
+        log.warning(
+            "scratch runs of %s never reached the threshold: planning with cost = budget (%d)",
+            ", ".join(unreached),
+            max_steps,
+        )
         costs = costs.copy()
         costs.loc[SCRATCH, unreached] = float(max_steps)
     return costs

@@ -204,8 +204,7 @@ def test_summary_table_and_markdown():
 def test_analysis_modules_import_no_training_stack():
     heavy = ["stable_baselines3", "torch", "mujoco", "metaworld"]
     code = (
-        "import sys, skill_builder.metrics, skill_builder.figures\n"
-        f"print([m for m in {heavy!r} if m in sys.modules])"
+        f"import sys, skill_builder.metrics, skill_builder.figures\nprint([m for m in {heavy!r} if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "[]"
@@ -276,9 +275,7 @@ def test_plot_trees(tmp_path: Path):
 def test_plot_frontier(tmp_path: Path):
     pred = metrics.frontier_stats(metrics.frontier_predicted(SEED0, [R, P], [0.8, 0.9]))
     actual = metrics.frontier_stats(
-        metrics.frontier_actual(
-            [summary("optimal", 0, 130), summary("optimal", 1, 150), summary("scratch", 0, 310)]
-        )
+        metrics.frontier_actual([summary("optimal", 0, 130), summary("optimal", 1, 150), summary("scratch", 0, 310)])
     )
     assert_png(figures.plot_frontier(pred, actual, tmp_path / "frontier.png"))
     assert_png(figures.plot_frontier(pred, None, tmp_path / "predicted_only.png"))

@@ -47,12 +47,7 @@ def reaches_scratch(parent: dict[str, str]) -> bool:
 
 
 def edge_ok(C: pd.DataFrame, base: str, target: str, removed=frozenset()) -> bool:
-    return (
-        base != target
-        and base in C.index
-        and not math.isnan(C.at[base, target])
-        and (base, target) not in removed
-    )
+    return base != target and base in C.index and not math.isnan(C.at[base, target]) and (base, target) not in removed
 
 
 def assert_valid(cur: Curriculum, C: pd.DataFrame, removed=frozenset(), learned=None) -> None:
@@ -174,9 +169,7 @@ def test_replanning_matches_exhaustive_search(seed):
     # Learn a couple of tasks along the optimal plan, then reject some transfers.
     first = plan(C, "optimal")
     learned = {t: first.parent[t] for t in first.order[: 1 + seed % 2]}
-    candidates = [
-        (b, t) for b in tasks for t in tasks if t not in learned and edge_ok(C, b, t) and b != SCRATCH
-    ]
+    candidates = [(b, t) for b in tasks for t in tasks if t not in learned and edge_ok(C, b, t) and b != SCRATCH]
     picks = rng.choice(len(candidates), size=min(3, len(candidates)), replace=False)
     removed = {candidates[int(i)] for i in picks}
     lo, hi = exhaustive(C, removed, learned)
@@ -300,9 +293,7 @@ def test_learned_task_without_row_or_finite_edge():
 
 
 def test_validate_matrix_orders_and_fills():
-    raw = pd.DataFrame(
-        {"b": [1, 2], "a": [3, np.nan]}, index=["a", SCRATCH]
-    )  # rows out of order, b has no row
+    raw = pd.DataFrame({"b": [1, 2], "a": [3, np.nan]}, index=["a", SCRATCH])  # rows out of order, b has no row
     out = validate_matrix(raw, tasks=["a", "b"])
     assert list(out.index) == [SCRATCH, "a"]
     assert list(out.columns) == ["a", "b"]

@@ -33,9 +33,7 @@ def test_round_trip_acts_identically(tmp_path) -> None:
     skill = lib.save(model, _stats(), META)
     loaded, stats = lib.load(skill)
     obs = np.random.default_rng(1).normal(size=(20, 39)).astype(np.float32)
-    np.testing.assert_array_equal(
-        model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]
-    )
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
     np.testing.assert_allclose(stats["mean"], _stats().mean)
     assert [s.id for s in lib.list()] == [skill.id]
     assert lib.find("reach-v3", base="scratch", seed=0).id == skill.id
@@ -81,11 +79,7 @@ def test_clone_copies_actor_not_critic_and_checks_shapes(tmp_path) -> None:
     rms = RunningMeanStd(shape=(39,))
     lib.clone_into(skill, fresh, rms)
     src, dst = source.policy.state_dict(), fresh.policy.state_dict()
-    assert all(
-        np.array_equal(src[k], dst[k])
-        for k in src
-        if k.startswith(("mlp_extractor.policy_net", "action_net"))
-    )
+    assert all(np.array_equal(src[k], dst[k]) for k in src if k.startswith(("mlp_extractor.policy_net", "action_net")))
     assert not np.array_equal(src["value_net.weight"], dst["value_net.weight"])
     np.testing.assert_allclose(rms.mean, _stats().mean)
     with pytest.raises(UserError, match="network"):

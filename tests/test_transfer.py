@@ -32,7 +32,9 @@ def test_warmup_fits_value_and_leaves_policy_bit_identical() -> None:
     th.manual_seed(0)
     venv = VecNormalize(DummyVecEnv(env_factories("drawer-close-v3", 0, 2)), gamma=0.99)
     model = build_model(PPOConfig(n_envs=2, policy_net=[32, 32], value_net=[32, 32]), venv, 0)
-    actor_before = {k: v.clone() for k, v in model.policy.state_dict().items() if not k.startswith(("value", "mlp_extractor.value"))}
+    actor_before = {
+        k: v.clone() for k, v in model.policy.state_dict().items() if not k.startswith(("value", "mlp_extractor.value"))
+    }
     stats = warm_up_value_function(model, venv, n_steps=1000, max_epochs=200, tol=1e-3, patience=10)
     after = model.policy.state_dict()
     assert all(th.equal(v, after[k]) for k, v in actor_before.items())
@@ -41,7 +43,9 @@ def test_warmup_fits_value_and_leaves_policy_bit_identical() -> None:
     assert stats.explained_variance_after > max(stats.explained_variance_before, 0.5)
 
 
-def _feed(reject: RejectIfBehindScratch, curve: RecordLearningCurve, model, returns: list[float], every: int) -> int | None:
+def _feed(
+    reject: RejectIfBehindScratch, curve: RecordLearningCurve, model, returns: list[float], every: int
+) -> int | None:
     for cb in (curve, reject):
         cb.init_callback(model)
     for i, r in enumerate(returns, start=1):
@@ -57,7 +61,9 @@ def _feed(reject: RejectIfBehindScratch, curve: RecordLearningCurve, model, retu
 
 @pytest.fixture(scope="module")
 def small_model():
-    return build_model(PPOConfig(n_envs=1, policy_net=[8], value_net=[8]), DummyVecEnv(env_factories("reach-v3", 0, 1)), 0)
+    return build_model(
+        PPOConfig(n_envs=1, policy_net=[8], value_net=[8]), DummyVecEnv(env_factories("reach-v3", 0, 1)), 0
+    )
 
 
 def test_rejection_triggers_when_behind_shifted_scratch_curve(small_model) -> None:
@@ -88,8 +94,14 @@ def trained_store(tmp_path_factory):
 def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> None:
     base = read_record(run_dir(trained_store, "scratch", "reach-v3", 0))
     base_files = {p.name: file_sha256(p) for p in (trained_store / "skills" / base.skill).iterdir()}
-    result = cli("mode=transfer", "base=reach-v3", "target=drawer-close-v3", *TINY, "transfer.rejection=false",
-                 f"store={trained_store}")
+    result = cli(
+        "mode=transfer",
+        "base=reach-v3",
+        "target=drawer-close-v3",
+        *TINY,
+        "transfer.rejection=false",
+        f"store={trained_store}",
+    )
     assert result.returncode == 0, result.stderr
     record = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 0))
     assert record.base == "reach-v3" and record.base_skill == base.skill
@@ -99,8 +111,16 @@ def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> N
 
 
 def test_diagonal_transfer_trains_at_least_one_iteration(trained_store) -> None:
-    result = cli("mode=transfer", "base=reach-v3", "target=reach-v3", *TINY, "transfer.rejection=false",
-                 "budget.success_window=2", "budget.threshold=0.01", f"store={trained_store}")
+    result = cli(
+        "mode=transfer",
+        "base=reach-v3",
+        "target=reach-v3",
+        *TINY,
+        "transfer.rejection=false",
+        "budget.success_window=2",
+        "budget.threshold=0.01",
+        f"store={trained_store}",
+    )
     assert result.returncode == 0, result.stderr
     record = read_record(run_dir(trained_store, "reach-v3", "reach-v3", 0))
     assert record.env_steps >= record.warmup_steps + 1000  # one full rollout of 2 envs x 500 steps
@@ -112,8 +132,15 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
     record = read_record(run_dir(trained_store, "scratch", "drawer-close-v3", 0))
     record.seed = 1
     write_record(directory, record, pd.DataFrame({"env_steps": [1000, 2000], "mean_return": [1e9, 1e9]}))
-    result = cli("mode=transfer", "base=reach-v3", "target=drawer-close-v3", *TINY, "seed=2",
-                 "transfer.base_seed=0", f"store={trained_store}")
+    result = cli(
+        "mode=transfer",
+        "base=reach-v3",
+        "target=drawer-close-v3",
+        *TINY,
+        "seed=2",
+        "transfer.base_seed=0",
+        f"store={trained_store}",
+    )
     assert result.returncode == 0, result.stderr
     rejected = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 2))
     assert rejected.outcome == "rejected" and rejected.cost is None

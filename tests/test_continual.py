@@ -1,0 +1,140 @@
+"""The continual learner and plan mode, end to end through the CLI on real Meta-World."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from skill_builder.io import read_json
+from skill_builder.records import read_record, run_dir, write_record
+
+from .conftest import TINY, cli, snapshot
+
+PAIR = ["task_set=pair", *TINY, "evaluation.episodes=2"]
+
+
+@pytest.fixture(scope="module")
+def scratch_store(tmp_path_factory):
+    """Tiny scratch records of both tasks, with drawer-close's curve made unbeatable."""
+    store = tmp_path_factory.mktemp("continual") / "store"
+    for task in ("reach-v3", "drawer-close-v3"):
+        assert cli("mode=train", f"task={task}", *TINY, f"store={store}").returncode == 0
+    directory = run_dir(store, "scratch", "drawer-close-v3", 0)
+    record = read_record(directory)
+    write_record(directory, record, pd.DataFrame({"env_steps": [1000, 2000], "mean_return": [1e9, 1e9]}))
+    return store
+
+
+def _matrix(path, rows: dict[str, dict[str, float | None]]) -> str:
+    frame = pd.DataFrame(rows).T
+    frame.index.name = "base"
+    frame.to_csv(path)
+    return str(path)
+
+
+def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> None:
+    # the matrix says reach -> drawer-close is nearly free, so the optimal plan uses it;
+    # drawer-close's unbeatable scratch curve then forces the rejection
+    matrix = _matrix(
+        tmp_path / "costs.csv",
+        {
+            "scratch": {"reach-v3": 1000, "drawer-close-v3": 100_000},
+            "reach-v3": {"reach-v3": None, "drawer-close-v3": 10},
+            "drawer-close-v3": {"reach-v3": None, "drawer-close-v3": None},
+        },
+    )
+    result = cli("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    assert result.returncode == 0, result.stderr
+    summary = read_json(scratch_store / "continual" / "optimal" / "seed0" / "summary.json")
+    assert summary["curriculum"]["parent"] == {"reach-v3": "scratch", "drawer-close-v3": "reach-v3"}
+    attempts = summary["per_task"]["drawer-close-v3"]["attempts"]
+    assert [(a["base"], a["outcome"]) for a in attempts][0] == ("reach-v3", "rejected")
+    assert attempts[1]["base"] == "scratch"  # re-planned without the rejected edge
+    assert summary["replans"][0]["removed"] == ["reach-v3", "drawer-close-v3"]
+    assert summary["replans"][0]["curriculum"]["parent"]["drawer-close-v3"] == "scratch"
+    assert summary["order"] == ["reach-v3", "drawer-close-v3"]
+    t = summary["totals"]
+    assert t["rejections"] == 1 and t["env_steps"] == sum(
+        a["env_steps"] for v in summary["per_task"].values() for a in v["attempts"]
+    )
+    assert t["predicted"] == 1010 and t["scratch"] == 101_000
+    # every attempt is kept on disk, and the run's skills are its own
+    assert len(list((scratch_store / "continual" / "optimal" / "seed0" / "attempts").iterdir())) == 3
+    assert "summary: " in result.stdout and "curves.png" in result.stdout
+
+    # rerunning the finished run changes nothing
+    before = snapshot(scratch_store / "continual")
+    again = cli("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    assert again.returncode == 0 and snapshot(scratch_store / "continual").keys() == before.keys()
+
+
+def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store, tmp_path) -> None:
+    matrix = _matrix(
+        tmp_path / "costs.csv",
+        {
+            "scratch": {"reach-v3": 1000, "drawer-close-v3": 2000},
+            "reach-v3": {"drawer-close-v3": None},
+            "drawer-close-v3": {"reach-v3": None},
+        },
+    )
+    args = ("curriculum=scratch", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    assert cli(*args).returncode == 0
+    root = scratch_store / "continual" / "scratch" / "seed0"
+    first = read_record(root / "attempts" / "01_scratch__reach-v3")
+    # simulate a crash after the first attempt: no summary, second attempt lost
+    (root / "summary.json").unlink()
+    second = root / "attempts" / "02_scratch__drawer-close-v3"
+    for p in second.iterdir():
+        p.unlink()
+    second.rmdir()
+    assert cli(*args).returncode == 0
+    assert read_record(root / "attempts" / "01_scratch__reach-v3").created == first.created  # reused
+    assert (root / "attempts" / "02_scratch__drawer-close-v3" / "record.json").exists()
+    assert (root / "summary.json").exists()
+
+
+def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
+    matrix = _matrix(
+        tmp_path / "costs.csv",
+        {
+            "scratch": {"reach-v3": 100, "drawer-close-v3": 100, "button-press-topdown-v3": 300},
+            "reach-v3": {"drawer-close-v3": 10, "button-press-topdown-v3": 500},
+            "drawer-close-v3": {"reach-v3": 90, "button-press-topdown-v3": 20},
+            "button-press-topdown-v3": {"reach-v3": 1000, "drawer-close-v3": 1000},
+        },
+    )
+    out = tmp_path / "out"
+    result = cli(
+        "mode=plan",
+        "curriculum=optimal",
+        f"matrix={matrix}",
+        "logger=disabled",
+        f"hydra.run.dir={out}",
+        f"store={tmp_path / 'store'}",
+    )
+    assert result.returncode == 0, result.stderr
+    plan = json.loads((out / "curriculum.json").read_text())
+    assert plan["parent"] == {
+        "reach-v3": "scratch",
+        "drawer-close-v3": "reach-v3",
+        "button-press-topdown-v3": "drawer-close-v3",
+    }
+    assert plan["predicted_cost"] == 130 and "predicted total 130" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ({"reach-v3": {"reach-v3": 1}}, "no 'scratch' row"),
+        ({"scratch": {"reach-v3": -5, "drawer-close-v3": 1, "button-press-topdown-v3": 1}}, "bad cost -5"),
+        ({"scratch": {"reach-v3": "lots", "drawer-close-v3": 1, "button-press-topdown-v3": 1}}, "non-numeric"),
+        ({"scratch": {"reach-v3": 1, "push-v3": 1}}, "differ from the task set"),
+    ],
+)
+def test_bad_matrices_are_clear_errors(tmp_path, rows, message) -> None:
+    matrix = _matrix(tmp_path / "bad.csv", rows)
+    result = cli("mode=plan", f"matrix={matrix}", "logger=disabled", f"store={tmp_path / 'store'}")
+    assert result.returncode == 2 and message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
