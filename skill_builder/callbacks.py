@@ -89,10 +89,10 @@ class StopTrainingOnSuccessRate(BaseCallback):
         self.reached_at: int | None = None
 
     def _on_step(self) -> bool:
-        if self.curve.new_row and self.curve.window_full:
-            if self.curve.success_rate >= self.threshold - 1e-12:
-                self.reached_at = int(self.num_timesteps)
-                return False
+        curve = self.curve
+        if curve.new_row and curve.window_full and curve.success_rate >= self.threshold - 1e-12:
+            self.reached_at = int(self.num_timesteps)
+            return False
         return True
 
 

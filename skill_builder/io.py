@@ -88,8 +88,8 @@ def check_writable(path: Path) -> Path:
     path = Path(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".probe", delete=True)
-        probe.close()
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe"):
+            pass
     except OSError as ex:
         raise UserError(f"store directory {path} is not writable: {ex.strerror or ex}") from ex
     return path

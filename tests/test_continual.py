@@ -50,7 +50,7 @@ def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> 
     summary = read_json(scratch_store / "continual" / "optimal" / "seed0" / "summary.json")
     assert summary["curriculum"]["parent"] == {"reach-v3": "scratch", "drawer-close-v3": "reach-v3"}
     attempts = summary["per_task"]["drawer-close-v3"]["attempts"]
-    assert [(a["base"], a["outcome"]) for a in attempts][0] == ("reach-v3", "rejected")
+    assert (attempts[0]["base"], attempts[0]["outcome"]) == ("reach-v3", "rejected")
     assert attempts[1]["base"] == "scratch"  # re-planned without the rejected edge
     assert summary["replans"][0]["removed"] == ["reach-v3", "drawer-close-v3"]
     assert summary["replans"][0]["curriculum"]["parent"]["drawer-close-v3"] == "scratch"

@@ -52,7 +52,8 @@ def test_crash_mid_write_leaves_no_skill(tmp_path, monkeypatch) -> None:
     model = _model()
 
     def broken_save(path, *args, **kwargs):
-        open(path, "wb").write(b"half a zip")
+        with open(path, "wb") as f:
+            f.write(b"half a zip")
         raise OSError("disk full")
 
     monkeypatch.setattr(model, "save", broken_save)
