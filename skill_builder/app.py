@@ -50,6 +50,7 @@ def make_tracker(cfg: DictConfig) -> Tracker:
         cfg.logger.project,
         cfg.logger.entity,
         Path(cfg.outputs),
+        cfg.logger.init_timeout,
     )
 
 

@@ -60,6 +60,26 @@ class RecordLearningCurve(BaseCallback):
             self._add_row()
         return True
 
+    def state(self) -> dict[str, Any]:
+        """What a checkpoint needs to continue this curve."""
+        return {
+            "rows": self.rows,
+            "episodes": self.episodes,
+            "successes": list(self.successes),
+            "returns": list(self.returns),
+            "reached": {f"{t:g}": s for t, s in self.reached.items()},
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from `state()` of an earlier run."""
+        self.rows = list(state["rows"])
+        self.episodes = int(state["episodes"])
+        self.successes.extend(state["successes"])
+        self.returns.extend(state["returns"])
+        for key, step in state["reached"].items():
+            if float(key) in self.reached:
+                self.reached[float(key)] = step
+
     def _add_row(self) -> None:
         steps = int(self.num_timesteps)
         self.rows.append(
@@ -167,6 +187,27 @@ class LogProgress(BaseCallback):
                 self.curve.mean_return,
                 rate,
             )
+        return True
+
+
+class SaveCheckpoint(BaseCallback):
+    """Every `every` env steps, at the start of a rollout (the model has learned from every
+    step counted so far), hand the run's state to `save(model)`."""
+
+    def __init__(self, every: int, save: Any):
+        super().__init__()
+        self.every, self.save = max(1, every), save
+        self._next = every
+
+    def _on_training_start(self) -> None:
+        self._next = (int(self.num_timesteps) // self.every + 1) * self.every
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self._next:
+            self._next = (int(self.num_timesteps) // self.every + 1) * self.every
+            self.save(self.model)
+
+    def _on_step(self) -> bool:
         return True
 
 

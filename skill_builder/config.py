@@ -90,6 +90,7 @@ class LoggerConfig:
     entity: str | None = None
     group: str | None = None
     log_every: int = 20_000  # env steps between progress lines
+    init_timeout: float = 60.0  # seconds wandb.init may take before the run goes on untracked
 
 
 @dataclass

@@ -24,8 +24,10 @@ class Tracker:
         project: str = "skill-builder",
         entity: str | None = None,
         directory: Path | None = None,
+        init_timeout: float = 60.0,
     ) -> None:
         self.enabled = backend == "wandb" and mode != "disabled"
+        self.init_timeout = init_timeout
         self.mode, self.project, self.entity = mode, project, entity
         self.directory = Path(directory) if directory else None
         self.run: Any = None
@@ -50,7 +52,7 @@ class Tracker:
                 mode=self.mode,
                 dir=str(self.directory) if self.directory else None,
                 reinit="create_new",
-                settings=wandb.Settings(init_timeout=60, console="off", x_disable_stats=True),
+                settings=wandb.Settings(init_timeout=self.init_timeout, console="off", x_disable_stats=True),
             )
             self.run.define_metric("env_steps")
             self.run.define_metric("*", step_metric="env_steps")

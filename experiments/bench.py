@@ -1,0 +1,600 @@
+"""Throughput benchmark of skill-builder's training loop against its simulator and plain SB3.
+
+    python experiments/bench.py [--tasks reach-v3 pick-place-v3] [--steps N] [--raw-steps N] [--out PATH] [--quick]
+    python experiments/bench.py --profile TASK [--steps N]     # where the time goes, via pyinstrument
+
+For every task, one after another and each in a fresh subprocess (no shared caches or threads):
+
+1. raw:      random actions through the trainer's vec env layout (PPOConfig().n_envs envs from make_vec_env),
+   raw_norm: the same wrapped in VecNormalize like the trainer; resets included, setup excluded;
+2. train:    skill_builder.training.train_run with the default PPO preset and a budget it never stops early;
+3. sb3:      plain stable_baselines3.PPO with the same hyperparameters, VecNormalize and no callbacks;
+4. sweep:    two `train` jobs of the task (seeds 0 and 1) started together, against the solo `train` job;
+5. memory:   each job's peak RSS (ru_maxrss).
+
+Training rates are env steps / wall of the whole call (env and model construction included); the learn-only rate
+is reported too. Timings are only meaningful on an otherwise idle machine: the load average is recorded.
+Internal: `--worker KIND TASK N [--seed S] [--wait-go]` runs one measurement and prints one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.metadata
+import json
+import os
+import platform
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+if str(PROJECT_ROOT) not in sys.path:
+    sys.path.insert(0, str(PROJECT_ROOT))
+
+DEFAULT_TASKS = ("reach-v3", "pick-place-v3")
+DEFAULT_OUT = PROJECT_ROOT / "outputs" / "bench" / "bench.json"
+TRAIN_STEPS, RAW_STEPS, QUICK_STEPS, PROFILE_STEPS = 40_000, 20_000, 4_000, 20_000
+KINDS = ("raw", "raw_norm", "train", "sb3")
+LABELS = {
+    "raw": "raw DummyVecEnv",
+    "raw_norm": "raw DummyVecEnv+VecNormalize",
+    "train": "skill-builder train_run",
+    "sb3": "plain SB3 PPO",
+    "sweep0": "sweep job A (parallel)",
+    "sweep1": "sweep job B (parallel)",
+}
+# (name, numerator, denominator or "sweep", target): training >= 0.8 x raw, >= 1.2 x plain SB3, sweep >= 1.8x.
+TARGETS = (
+    ("train/raw", "train", "raw", 0.8),
+    ("train/sb3", "train", "sb3", 1.2),
+    ("sweep speed-up", "sweep", "train", 1.8),
+)
+RESULT_TAG = "BENCH_RESULT "
+VERSIONED = ("torch", "stable-baselines3", "metaworld", "mujoco", "gymnasium", "numpy", "pyinstrument")
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+# --------------------------------------------------------------------------- worker side (one measurement)
+
+
+def _preimport() -> None:
+    """Import everything a measurement uses, so import time is outside every timed region."""
+    import metaworld  # noqa: F401
+    import stable_baselines3
+    import stable_baselines3.common.callbacks
+    import stable_baselines3.common.monitor
+    import stable_baselines3.common.vec_env  # noqa: F401
+    import torch as th
+
+    import skill_builder.callbacks
+    import skill_builder.envs
+    import skill_builder.training
+    import skill_builder.warmup  # noqa: F401
+
+    th.set_num_threads(1)
+
+
+def _normalized(venv: Any, ppo: Any) -> Any:
+    """`venv` in VecNormalize with the trainer's settings (see make_training_env)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return VecNormalize(
+        venv, norm_obs=ppo.normalize_obs, norm_reward=ppo.normalize_reward, clip_obs=ppo.clip_obs, gamma=ppo.gamma
+    )
+
+
+def _measure_raw(task: str, steps: int, seed: int, normalize: bool) -> dict[str, Any]:
+    """Step the trainer's vec env with uniform random actions; resets included, construction excluded."""
+    import numpy as np
+
+    from skill_builder.config import PPOConfig
+    from skill_builder.envs import make_vec_env
+
+    ppo = PPOConfig()
+    t0 = time.perf_counter()
+    venv = make_vec_env(task, seed, ppo.n_envs, ppo.vec_env)
+    if normalize:
+        venv = _normalized(venv, ppo)
+    venv.reset()
+    rng = np.random.default_rng(seed)
+    shape = (ppo.n_envs, *venv.action_space.shape)
+    vec_steps = -(-steps // ppo.n_envs)
+    episodes = 0
+    start, t1 = time.time(), time.perf_counter()
+    for _ in range(vec_steps):
+        _, _, dones, _ = venv.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
+        episodes += int(dones.sum())
+    wall = time.perf_counter() - t1
+    end = time.time()
+    venv.close()
+    env_steps = vec_steps * ppo.n_envs
+    return {
+        "env_steps": env_steps,
+        "wall_s": wall,
+        "steps_per_s": env_steps / wall,
+        "setup_s": t1 - t0,
+        "episodes": episodes,
+        "n_envs": ppo.n_envs,
+        "vec_env": ppo.vec_env,
+        "t_start": start,
+        "t_end": end,
+    }
+
+
+class _LearnTimer:
+    """Time every PPO.learn call (patched on the class) to separate learning from setup and saving."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+
+    def __enter__(self) -> _LearnTimer:
+        from stable_baselines3 import PPO
+
+        self._orig = orig = PPO.learn
+
+        def learn(model: Any, *args: Any, **kwargs: Any) -> Any:
+            t = time.perf_counter()
+            try:
+                return orig(model, *args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t
+
+        PPO.learn = learn  # type: ignore[method-assign]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        from stable_baselines3 import PPO
+
+        PPO.learn = self._orig  # type: ignore[method-assign]
+
+
+def _bench_spec(task: str, steps: int, seed: int, root: Path) -> Any:
+    """A RunSpec with the default PPO preset and a budget that always runs to `steps` env steps."""
+    from skill_builder.config import BudgetConfig, PPOConfig
+    from skill_builder.skills import SkillLibrary
+    from skill_builder.training import RunSpec
+
+    budget = BudgetConfig(name="bench", threshold=1.0, max_steps=steps, success_window=10**9)
+    return RunSpec(
+        task=task,
+        seed=seed,
+        ppo=PPOConfig(),
+        budget=budget,
+        out_dir=root / "run",
+        library=SkillLibrary(root / "skills"),
+    )
+
+
+def _measure_train(task: str, steps: int, seed: int) -> dict[str, Any]:
+    """skill-builder's whole training call: env, model, learn with its callbacks, record and skill save."""
+    from skill_builder.training import train_run
+
+    with tempfile.TemporaryDirectory(prefix="sb-bench-") as tmp, _LearnTimer() as timer:
+        spec = _bench_spec(task, steps, seed, Path(tmp))
+        start, t0 = time.time(), time.perf_counter()
+        record = train_run(spec, tracker=None)
+        wall = time.perf_counter() - t0
+        end = time.time()
+    return {
+        "env_steps": record.env_steps,
+        "wall_s": wall,
+        "steps_per_s": record.env_steps / wall,
+        "learn_s": timer.seconds,
+        "learn_steps_per_s": record.env_steps / timer.seconds,
+        "setup_s": wall - timer.seconds,
+        "record_wall_time": record.wall_time,
+        "outcome": record.outcome,
+        "t_start": start,
+        "t_end": end,
+    }
+
+
+def _measure_sb3(task: str, steps: int, seed: int) -> dict[str, Any]:
+    """Plain SB3 PPO with the preset's hyperparameters, the same VecNormalize'd env and no callbacks."""
+    import torch as th
+    from stable_baselines3 import PPO
+
+    from skill_builder.config import PPOConfig
+    from skill_builder.envs import make_vec_env
+
+    ppo = PPOConfig()
+    th.set_num_threads(ppo.torch_threads)
+    start, t0 = time.time(), time.perf_counter()
+    venv = _normalized(make_vec_env(task, seed, ppo.n_envs, ppo.vec_env), ppo)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=ppo.n_steps,
+        batch_size=ppo.batch_size,
+        n_epochs=ppo.n_epochs,
+        learning_rate=ppo.learning_rate,
+        gamma=ppo.gamma,
+        gae_lambda=ppo.gae_lambda,
+        clip_range=ppo.clip_range,
+        ent_coef=ppo.ent_coef,
+        vf_coef=ppo.vf_coef,
+        max_grad_norm=ppo.max_grad_norm,
+        policy_kwargs={
+            "net_arch": {"pi": list(ppo.policy_net), "vf": list(ppo.value_net)},
+            "activation_fn": {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation],
+            "log_std_init": ppo.log_std_init,
+        },
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    t1 = time.perf_counter()
+    model.learn(steps)
+    t2 = time.perf_counter()
+    venv.close()
+    wall = time.perf_counter() - t0
+    env_steps = int(model.num_timesteps)
+    return {
+        "env_steps": env_steps,
+        "wall_s": wall,
+        "steps_per_s": env_steps / wall,
+        "learn_s": t2 - t1,
+        "learn_steps_per_s": env_steps / (t2 - t1),
+        "setup_s": wall - (t2 - t1),
+        "t_start": start,
+        "t_end": time.time(),
+    }
+
+
+def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool) -> None:
+    """One measurement in this process; prints `BENCH_RESULT {json}` as its last stdout line."""
+    _preimport()
+    if wait_go:  # barrier: the parent starts both jobs of a pair only once both have imported
+        print("READY", flush=True)
+        sys.stdin.readline()
+    if kind in ("raw", "raw_norm"):
+        result = _measure_raw(task, steps, seed, normalize=kind == "raw_norm")
+    elif kind == "train":
+        result = _measure_train(task, steps, seed)
+    elif kind == "sb3":
+        result = _measure_sb3(task, steps, seed)
+    else:
+        raise SystemExit(f"unknown worker kind '{kind}'; allowed: {', '.join(KINDS)}")
+    import torch as th
+
+    rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    result.update(
+        kind=kind,
+        task=task,
+        seed=seed,
+        pid=os.getpid(),
+        torch_threads=th.get_num_threads(),
+        maxrss_mib=rss_kib / 1024,
+    )
+    print(RESULT_TAG + json.dumps(result), flush=True)
+
+
+# --------------------------------------------------------------------------- parent side (orchestration)
+
+
+def _worker_cmd(kind: str, task: str, steps: int, seed: int, wait_go: bool = False) -> list[str]:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, task, str(steps), "--seed", str(seed)]
+    return [*cmd, "--wait-go"] if wait_go else cmd
+
+
+def _parse_result(stdout: str, stderr: str, returncode: int, what: str) -> dict[str, Any]:
+    for line in reversed(stdout.splitlines()):
+        if line.startswith(RESULT_TAG):
+            return json.loads(line[len(RESULT_TAG) :])
+    tail = "\n".join(stderr.strip().splitlines()[-25:])
+    raise RuntimeError(f"{what} failed (exit code {returncode}) without a result:\n{tail}")
+
+
+def measure(kind: str, task: str, steps: int, seed: int = 0) -> dict[str, Any]:
+    """Run one measurement in a fresh subprocess and return its result."""
+    done = subprocess.run(_worker_cmd(kind, task, steps, seed), capture_output=True, text=True, cwd=PROJECT_ROOT)
+    return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task}")
+
+
+def measure_pair(task: str, steps: int, seeds: tuple[int, int] = (0, 1)) -> list[dict[str, Any]]:
+    """Two `train` jobs of `task` in parallel subprocesses, released together once both have imported."""
+    with contextlib.ExitStack() as stack:
+        procs, errs = [], []
+        for seed in seeds:
+            err = stack.enter_context(tempfile.TemporaryFile(mode="w+"))
+            cmd = _worker_cmd("train", task, steps, seed, wait_go=True)
+            proc = subprocess.Popen(
+                cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, text=True, cwd=PROJECT_ROOT
+            )
+            stack.callback(_kill_if_running, proc)
+            procs.append(proc)
+            errs.append(err)
+        for proc in procs:
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                if line.strip() == "READY":
+                    break
+        for proc in procs:
+            assert proc.stdin is not None
+            proc.stdin.write("GO\n")
+            proc.stdin.close()
+        results = []
+        for proc, err, seed in zip(procs, errs, seeds, strict=True):
+            assert proc.stdout is not None
+            out = proc.stdout.read()
+            proc.wait()
+            err.seek(0)
+            results.append(_parse_result(out, err.read(), proc.returncode, f"sweep job {task} seed {seed}"))
+        return results
+
+
+def _kill_if_running(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+def sweep_summary(jobs: list[dict[str, Any]], solo: dict[str, Any]) -> dict[str, Any]:
+    """Speed-up of two parallel jobs: the sum of their steps/s over the solo job's steps/s."""
+    start, end = min(j["t_start"] for j in jobs), max(j["t_end"] for j in jobs)
+    overlap = min(j["t_end"] for j in jobs) - max(j["t_start"] for j in jobs)
+    total = sum(j["steps_per_s"] for j in jobs)
+    return {
+        "jobs": jobs,
+        "solo_steps_per_s": solo["steps_per_s"],
+        "sum_steps_per_s": total,
+        "speedup": total / solo["steps_per_s"],
+        "aggregate_steps_per_s": sum(j["env_steps"] for j in jobs) / (end - start),
+        "overlap_fraction": max(overlap, 0.0) / (end - start),
+        "start_skew_s": max(j["t_start"] for j in jobs) - start,
+    }
+
+
+def ratios(task_results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The target ratios of one task: value, target and whether it is met."""
+    out = {}
+    for name, num, den, target in TARGETS:
+        if num == "sweep":
+            value = task_results["sweep"]["speedup"]
+        else:
+            value = task_results[num]["steps_per_s"] / task_results[den]["steps_per_s"]
+        out[name] = {"value": value, "target": target, "met": bool(value >= target)}
+    return out
+
+
+def _cpu_model() -> str | None:
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith(("model name", "hardware", "cpu model")):
+                return line.split(":", 1)[1].strip()
+    return None
+
+
+def _mem_total_mib() -> float | None:
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                return int(line.split()[1]) / 1024
+    return None
+
+
+def _version(package: str) -> str | None:
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    return {
+        "nproc": os.cpu_count(),
+        "affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "cpu_model": _cpu_model(),
+        "mem_total_mib": _mem_total_mib(),
+        "platform": platform.platform(),
+        "hostname": platform.node(),
+        "python": platform.python_version(),
+        "versions": {p: _version(p) for p in VERSIONED},
+        "thread_env": {v: os.environ.get(v) for v in THREAD_VARS},
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def _row(task: str, label: str, r: dict[str, Any]) -> str:
+    learn = r.get("learn_steps_per_s")
+    learn_txt = f"{learn:>9.0f}" if learn is not None else f"{'-':>9}"
+    return (
+        f"{task:<16} {label:<30} {r['env_steps']:>9,} {r['wall_s']:>8.1f} {r['steps_per_s']:>9.0f} {learn_txt}"
+        f" {r['maxrss_mib']:>8.0f}"
+    )
+
+
+def print_table(results: dict[str, dict[str, Any]], rat: dict[str, dict[str, Any]]) -> None:
+    """The measurements, then the ratios next to their targets."""
+    cols = f"{'env steps':>9} {'wall s':>8} {'steps/s':>9} {'learn/s':>9} {'peak MiB':>8}"
+    head = f"{'task':<16} {'measurement':<30} {cols}"
+    print("\n" + head + "\n" + "-" * len(head))
+    for task, res in results.items():
+        for kind in KINDS:
+            print(_row(task, LABELS[kind], res[kind]))
+        for i, job in enumerate(res["sweep"]["jobs"]):
+            print(_row(task, LABELS[f"sweep{i}"], job))
+        sw = res["sweep"]
+        print(
+            f"{'':<16} {'  sweep: sum of both':<30} {'':>9} {'':>8} {sw['sum_steps_per_s']:>9.0f}"
+            f"   (overlap {sw['overlap_fraction']:.0%}, start skew {sw['start_skew_s'] * 1000:.0f} ms)"
+        )
+    head = f"{'task':<16} {'ratio':<30} {'value':>9} {'target':>9}  status"
+    print("\n" + head + "\n" + "-" * len(head))
+    for task, tr in rat.items():
+        for name, r in tr.items():
+            status = "met" if r["met"] else "NOT MET"
+            print(f"{task:<16} {name:<30} {r['value']:>9.2f} {'>= ' + format(r['target'], '.1f'):>9}  {status}")
+    print(
+        "\ntrain/raw: whole train_run rate / raw DummyVecEnv stepping rate; train/sb3: / plain SB3 PPO rate;"
+        "\nsweep speed-up: (sum of the 2 parallel train jobs' steps/s) / (solo train job's steps/s)."
+    )
+
+
+def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bool) -> dict[str, Any]:
+    """All measurements, one after another (except the parallel pair), then the table and the JSON."""
+    from skill_builder.config import PPOConfig
+
+    load_start = os.getloadavg()
+    ncpu = os.cpu_count() or 1
+    if load_start[0] > 0.3 * ncpu:
+        print(f"WARNING: machine not idle (1-min load {load_start[0]:.2f} on {ncpu} CPUs): timings are unreliable")
+    plan = [(task, kind) for task in tasks for kind in (*KINDS, "sweep")]
+    results: dict[str, dict[str, Any]] = {task: {} for task in tasks}
+    t_bench = time.perf_counter()
+    for i, (task, kind) in enumerate(plan, 1):
+        print(f"[{i}/{len(plan)}] {task} {kind} ...", end=" ", flush=True)
+        if kind == "sweep":
+            jobs = measure_pair(task, steps)
+            results[task]["sweep"] = sw = sweep_summary(jobs, results[task]["train"])
+            rates = " + ".join(f"{j['steps_per_s']:.0f}" for j in jobs)
+            print(f"{rates} steps/s = {sw['speedup']:.2f}x solo", flush=True)
+        else:
+            r = measure(kind, task, raw_steps if kind.startswith("raw") else steps)
+            results[task][kind] = r
+            print(f"{r['steps_per_s']:.0f} steps/s ({r['wall_s']:.1f} s, {r['maxrss_mib']:.0f} MiB)", flush=True)
+        if kind == "train" and results[task]["train"].get("outcome") != "budget":
+            print(f"  note: train_run ended with outcome {results[task]['train']['outcome']!r}, not 'budget'")
+    rat = {task: ratios(res) for task, res in results.items()}
+    report = {
+        "schema": 1,
+        "machine": machine_info(),
+        "settings": {
+            "tasks": tasks,
+            "train_steps": steps,
+            "raw_steps": raw_steps,
+            "quick": quick,
+            "ppo": asdict(PPOConfig()),
+            "sweep_seeds": [0, 1],
+        },
+        "load_avg": {"start": list(load_start), "end": list(os.getloadavg())},
+        "bench_wall_s": time.perf_counter() - t_bench,
+        "results": results,
+        "ratios": rat,
+        "all_met": {name: all(tr[name]["met"] for tr in rat.values()) for name, *_ in TARGETS},
+    }
+    print_table(results, rat)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    copy = out.with_name(f"{out.stem}-{datetime.now().strftime('%Y%m%d-%H%M%S')}{out.suffix}")
+    shutil.copyfile(out, copy)
+    print(f"\nwrote {out}\ncopy  {copy}")
+    return report
+
+
+# --------------------------------------------------------------------------- profile mode
+
+# (category, function names, path suffix): the outermost matching frame takes the time of its whole subtree.
+PROFILE_RULES = (
+    ("PPO update (PPO.train)", {"train"}, "stable_baselines3/ppo/ppo.py"),
+    ("env stepping (VecEnv step/reset)", {"step", "reset"}, "stable_baselines3/common/vec_env/base_vec_env.py"),
+    ("env stepping (VecEnv step/reset)", {"reset"}, "stable_baselines3/common/vec_env/vec_normalize.py"),
+    ("policy forward", {"forward", "predict_values", "predict", "_predict"}, "stable_baselines3/common/policies.py"),
+    ("callbacks", {"on_step", "on_rollout_start", "on_rollout_end"}, "stable_baselines3/common/callbacks.py"),
+    ("rollout buffer", {"add", "compute_returns_and_advantage", "reset"}, "stable_baselines3/common/buffers.py"),
+    ("other, inside learn", {"learn"}, "stable_baselines3/common/on_policy_algorithm.py"),
+)
+
+
+def _categorise(frame: Any, totals: dict[str, float], inside_learn: bool = False) -> None:
+    path = (frame.file_path or "").replace("\\", "/")
+    for name, functions, suffix in PROFILE_RULES:
+        if frame.function in functions and path.endswith(suffix):
+            if name != "other, inside learn":
+                totals[name] = totals.get(name, 0.0) + frame.time
+                return
+            if not inside_learn:  # learn's own time, less the categories found below it
+                totals[name] = totals.get(name, 0.0) + frame.time
+            inside_learn = True
+            break
+    for child in frame.children:
+        _categorise(child, totals, inside_learn)
+
+
+def time_breakdown(root: Any) -> dict[str, float]:
+    """Seconds per category; setup (env, model, saving) is whatever lies outside PPO.learn."""
+    totals: dict[str, float] = {}
+    _categorise(root, totals)
+    learn = totals.pop("other, inside learn", 0.0)
+    inner = sum(totals.values())
+    totals["other, inside learn"] = max(learn - inner, 0.0)
+    totals["setup, saving, outside learn"] = max(root.time - learn, 0.0)
+    return totals
+
+
+def run_profile(task: str, steps: int) -> None:
+    """A short train_run under pyinstrument; writes the profile (text and HTML) and prints the top entries."""
+    from pyinstrument import Profiler
+
+    _preimport()
+    from skill_builder.training import train_run
+
+    out_dir = PROJECT_ROOT / "outputs" / "bench"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    profiler = Profiler(interval=0.001)
+    with tempfile.TemporaryDirectory(prefix="sb-bench-") as tmp:
+        spec = _bench_spec(task, steps, 0, Path(tmp))
+        t0 = time.perf_counter()
+        profiler.start()
+        record = train_run(spec, tracker=None)
+        profiler.stop()
+        wall = time.perf_counter() - t0
+    session = profiler.last_session
+    root = session.root_frame(trim_stem=False) if session is not None else None
+    breakdown = time_breakdown(root) if root is not None else {}
+    tree = profiler.output_text(unicode=True, color=False, show_all=False)
+    flat = profiler.output_text(unicode=True, color=False, flat=True, flat_time="self")
+    total = root.time if root is not None else wall
+    lines = [f"profile of train_run({task}, {record.env_steps:,} env steps): {wall:.1f} s, "]
+    lines[0] += f"{record.env_steps / wall:.0f} steps/s under the profiler"
+    lines += ["", "time by category (outermost matching frame; seconds, share of the profiled time):"]
+    lines += [f"  {name:<36} {sec:>8.2f}  {sec / total:>6.1%}" for name, sec in breakdown.items()]
+    summary = "\n".join(lines)
+    text_path, html_path = out_dir / f"profile-{task}.txt", out_dir / f"profile-{task}.html"
+    text_path.write_text(f"{summary}\n\n== call tree ==\n{tree}\n== flat, by self time ==\n{flat}")
+    html_path.write_text(profiler.output_html())
+    print(summary)
+    print("\ntop functions by self time:")
+    print("\n".join(line for line in flat.splitlines()[:40] if line.strip()))
+    print(f"\nwrote {text_path}\n      {html_path}")
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), help="Meta-World tasks to measure")
+    parser.add_argument("--steps", type=int, help=f"env steps per training measurement (default {TRAIN_STEPS:,})")
+    parser.add_argument("--raw-steps", type=int, help=f"env steps per raw-stepping measurement (default {RAW_STEPS:,})")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON path (a timestamped copy goes beside it)")
+    parser.add_argument("--quick", action="store_true", help=f"smoke test: {QUICK_STEPS:,} steps per measurement")
+    parser.add_argument("--profile", metavar="TASK", help="profile a short train_run of TASK instead")
+    parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
+    parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        kind, task, n = args.worker
+        run_worker(kind, task, int(n), args.seed, args.wait_go)
+        return
+    if args.profile:
+        run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS))
+        return
+    steps = args.steps or (QUICK_STEPS if args.quick else TRAIN_STEPS)
+    raw_steps = args.raw_steps or (QUICK_STEPS if args.quick else RAW_STEPS)
+    run_bench(args.tasks, steps, raw_steps, args.out.resolve(), args.quick)
+
+
+if __name__ == "__main__":
+    main()

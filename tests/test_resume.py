@@ -1,0 +1,87 @@
+"""Crash and resume: kill -9 a real run mid-training, rerun the command, get one continuous run.
+Determinism: the same seed and config give the same curve and weights."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import torch as th
+from stable_baselines3 import PPO
+
+from skill_builder.io import read_json
+from skill_builder.records import read_curve, read_record, run_dir
+
+from .conftest import cli
+
+LONG = [
+    "mode=train",
+    "task=reach-v3",
+    "ppo=tiny",
+    "logger=disabled",
+    "budget=tiny",
+    "budget.max_steps=16000",
+    "budget.checkpoint_every=3000",
+    "budget.threshold=1.0",
+    "budget.success_window=40",
+]
+
+
+def test_kill_9_then_rerun_resumes_a_continuous_run(store) -> None:
+    args = [*LONG, f"store={store}"]
+    directory = run_dir(store, "scratch", "reach-v3", 0)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "skill_builder", *args],
+        cwd="/",
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    while not (directory / "checkpoint" / "state.json").exists():
+        assert proc.poll() is None and time.time() < deadline, "run ended before its first checkpoint"
+        time.sleep(0.1)
+    time.sleep(random.uniform(0.0, 1.5))  # a random moment after the first checkpoint
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (directory / "record.json").exists()
+    state = read_json(directory / "checkpoint" / "state.json") if (directory / "checkpoint").exists() else None
+    state = state or read_json(directory / "checkpoint.old" / "state.json")
+
+    result = cli(*args)
+    assert result.returncode == 0, result.stderr
+    assert "resuming" in result.stdout + result.stderr
+    record = read_record(directory)
+    curve = read_curve(directory)
+    steps = curve["env_steps"].to_numpy()
+    assert (np.diff(steps) > 0).all(), "a step was counted twice"
+    assert record.env_steps == 16000 and record.outcome == "budget"
+    # the curve up to the checkpoint is exactly what the killed run had recorded
+    before = pd.DataFrame(state["curve"]["rows"])
+    pd.testing.assert_frame_equal(
+        curve.iloc[: len(before)][["env_steps", "episodes", "success_rate"]],
+        before[["env_steps", "episodes", "success_rate"]],
+        check_dtype=False,
+    )
+    assert curve["episodes"].is_monotonic_increasing and len(curve) > len(before)
+    assert not (directory / "checkpoint").exists()  # cleaned up once the record is written
+
+
+def test_same_seed_same_curve_and_weights(tmp_path) -> None:
+    args = ["mode=train", "task=reach-v3", "ppo=tiny", "budget=tiny", "logger=disabled"]
+    stores = [tmp_path / "a", tmp_path / "b"]
+    for s in stores:
+        assert cli(*args, f"store={s}").returncode == 0
+    curves = [read_curve(run_dir(s, "scratch", "reach-v3", 0)).drop(columns="wall_time") for s in stores]
+    pd.testing.assert_frame_equal(*curves)
+    params = []
+    for s in stores:
+        skill = read_record(run_dir(s, "scratch", "reach-v3", 0)).skill
+        params.append(PPO.load(s / "skills" / skill / "model.zip", device="cpu").policy.state_dict())
+    assert all(th.equal(params[0][k], params[1][k]) for k in params[0])
