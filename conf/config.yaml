@@ -11,6 +11,9 @@ defaults:
   - optional sweep: null
   - optional experiment: null
 
+# parallel processes for the scratch and transfer runs a missing matrix needs (one per core)
+jobs: 2
+
 hydra:
   job:
     chdir: false

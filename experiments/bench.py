@@ -362,7 +362,13 @@ def ratios(task_results: dict[str, Any]) -> dict[str, dict[str, Any]]:
             value = task_results["sweep"]["speedup"]
         else:
             value = task_results[num]["steps_per_s"] / task_results[den]["steps_per_s"]
-        out[name] = {"value": value, "target": target, "met": bool(value >= target)}
+        entry = {"value": value, "target": target, "met": bool(value >= target)}
+        if num == "train":  # informational: PPO.learn alone (setup and saving left out of the training rates)
+            other = task_results[den]
+            entry["value_learn_only"] = task_results[num]["learn_steps_per_s"] / other.get(
+                "learn_steps_per_s", other["steps_per_s"]
+            )
+        out[name] = entry
     return out
 
 
@@ -409,14 +415,15 @@ def _row(task: str, label: str, r: dict[str, Any]) -> str:
     learn = r.get("learn_steps_per_s")
     learn_txt = f"{learn:>9.0f}" if learn is not None else f"{'-':>9}"
     return (
-        f"{task:<16} {label:<30} {r['env_steps']:>9,} {r['wall_s']:>8.1f} {r['steps_per_s']:>9.0f} {learn_txt}"
+        f"{task:<16} {label:<30} {r['env_steps']:>9,} {r['wall_s']:>8.1f} {r['setup_s']:>8.1f}"
+        f" {r['steps_per_s']:>9.0f} {learn_txt}"
         f" {r['maxrss_mib']:>8.0f}"
     )
 
 
 def print_table(results: dict[str, dict[str, Any]], rat: dict[str, dict[str, Any]]) -> None:
     """The measurements, then the ratios next to their targets."""
-    cols = f"{'env steps':>9} {'wall s':>8} {'steps/s':>9} {'learn/s':>9} {'peak MiB':>8}"
+    cols = f"{'env steps':>9} {'wall s':>8} {'setup s':>8} {'steps/s':>9} {'learn/s':>9} {'peak MiB':>8}"
     head = f"{'task':<16} {'measurement':<30} {cols}"
     print("\n" + head + "\n" + "-" * len(head))
     for task, res in results.items():
@@ -426,18 +433,21 @@ def print_table(results: dict[str, dict[str, Any]], rat: dict[str, dict[str, Any
             print(_row(task, LABELS[f"sweep{i}"], job))
         sw = res["sweep"]
         print(
-            f"{'':<16} {'  sweep: sum of both':<30} {'':>9} {'':>8} {sw['sum_steps_per_s']:>9.0f}"
+            f"{'':<16} {'  sweep: sum of both':<30} {'':>9} {'':>8} {'':>8} {sw['sum_steps_per_s']:>9.0f}"
             f"   (overlap {sw['overlap_fraction']:.0%}, start skew {sw['start_skew_s'] * 1000:.0f} ms)"
         )
-    head = f"{'task':<16} {'ratio':<30} {'value':>9} {'target':>9}  status"
+    head = f"{'task':<16} {'ratio':<30} {'value':>9} {'target':>9}  {'status':<8} learn-only"
     print("\n" + head + "\n" + "-" * len(head))
     for task, tr in rat.items():
         for name, r in tr.items():
             status = "met" if r["met"] else "NOT MET"
-            print(f"{task:<16} {name:<30} {r['value']:>9.2f} {'>= ' + format(r['target'], '.1f'):>9}  {status}")
+            learn = f"{r['value_learn_only']:.2f}" if "value_learn_only" in r else "-"
+            target = ">= " + format(r["target"], ".1f")
+            print(f"{task:<16} {name:<30} {r['value']:>9.2f} {target:>9}  {status:<8} {learn}")
     print(
         "\ntrain/raw: whole train_run rate / raw DummyVecEnv stepping rate; train/sb3: / plain SB3 PPO rate;"
-        "\nsweep speed-up: (sum of the 2 parallel train jobs' steps/s) / (solo train job's steps/s)."
+        "\nsweep speed-up: (sum of the 2 parallel train jobs' steps/s) / (solo train job's steps/s);"
+        "\nlearn-only: the same with PPO.learn's time alone (env/model construction and saving left out)."
     )
 
 
@@ -506,6 +516,26 @@ PROFILE_RULES = (
 )
 
 
+# Finer views, each counted on its own (outermost occurrence): (label, function names, path suffix).
+PROFILE_DETAILS = (
+    ("env: Meta-World + Monitor (Monitor.step/reset)", {"step", "reset"}, "stable_baselines3/common/monitor.py"),
+    ("env: MuJoCo mj_step (anywhere, setup included)", {"PyCapsule.mj_step", "mj_step"}, ""),
+    ("setup: make_training_env", {"make_training_env"}, "skill_builder/training.py"),
+    ("setup: build_model", {"build_model"}, "skill_builder/training.py"),
+    ("setup: torch._dynamo import (in Adam)", {"<module>"}, "torch/_dynamo/__init__.py"),
+    ("saving: SkillLibrary.save", {"save"}, "skill_builder/skills.py"),
+    ("saving: write_record", {"write_record"}, "skill_builder/records.py"),
+)
+
+
+def outermost_time(frame: Any, functions: set[str], suffix: str) -> float:
+    """Total time of the outermost frames of `functions` in files ending with `suffix`."""
+    path = (frame.file_path or "").replace("\\", "/")
+    if frame.function in functions and path.endswith(suffix):
+        return frame.time
+    return sum(outermost_time(child, functions, suffix) for child in frame.children)
+
+
 def _categorise(frame: Any, totals: dict[str, float], inside_learn: bool = False) -> None:
     path = (frame.file_path or "").replace("\\", "/")
     for name, functions, suffix in PROFILE_RULES:
@@ -529,7 +559,8 @@ def time_breakdown(root: Any) -> dict[str, float]:
     inner = sum(totals.values())
     totals["other, inside learn"] = max(learn - inner, 0.0)
     totals["setup, saving, outside learn"] = max(root.time - learn, 0.0)
-    return totals
+    order = [*dict.fromkeys(name for name, *_ in PROFILE_RULES), "setup, saving, outside learn"]
+    return {name: totals.get(name, 0.0) for name in order}
 
 
 def run_profile(task: str, steps: int) -> None:
@@ -552,13 +583,18 @@ def run_profile(task: str, steps: int) -> None:
     session = profiler.last_session
     root = session.root_frame(trim_stem=False) if session is not None else None
     breakdown = time_breakdown(root) if root is not None else {}
-    tree = profiler.output_text(unicode=True, color=False, show_all=False)
+    tree = profiler.output_text(unicode=True, color=False, show_all=False)  # the HTML profile has every frame
     flat = profiler.output_text(unicode=True, color=False, flat=True, flat_time="self")
     total = root.time if root is not None else wall
     lines = [f"profile of train_run({task}, {record.env_steps:,} env steps): {wall:.1f} s, "]
     lines[0] += f"{record.env_steps / wall:.0f} steps/s under the profiler"
     lines += ["", "time by category (outermost matching frame; seconds, share of the profiled time):"]
-    lines += [f"  {name:<36} {sec:>8.2f}  {sec / total:>6.1%}" for name, sec in breakdown.items()]
+    lines += [f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}" for name, sec in breakdown.items()]
+    if root is not None:
+        lines += ["", "details (each on its own, overlapping the categories above):"]
+        for name, functions, suffix in PROFILE_DETAILS:
+            sec = outermost_time(root, functions, suffix)
+            lines.append(f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}")
     summary = "\n".join(lines)
     text_path, html_path = out_dir / f"profile-{task}.txt", out_dir / f"profile-{task}.html"
     text_path.write_text(f"{summary}\n\n== call tree ==\n{tree}\n== flat, by self time ==\n{flat}")

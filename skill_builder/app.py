@@ -147,11 +147,16 @@ def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
     if cfg.matrix:
         return read_matrix(Path(cfg.matrix), settings.tasks)
 
-    def tracked(name: str, fn: Any) -> Any:
-        kind = name.split(":", 1)[0]
-        return _tracked(cfg, name, [kind], fn)
-
-    costs = ensure_matrix(settings, list(cfg.matrix_seeds), transfers=needs_transfers, tracker_for=tracked)
+    tracking = {
+        "backend": cfg.logger.backend,
+        "mode": cfg.logger.mode,
+        "project": cfg.logger.project,
+        "entity": cfg.logger.entity,
+        "directory": Path(cfg.outputs),
+        "group": cfg.logger.group or sweep_group(),
+        "config": to_container(cfg),
+    }
+    costs = ensure_matrix(settings, list(cfg.matrix_seeds), needs_transfers, tracking, jobs=int(cfg.jobs))
     return censor_scratch(costs, settings.budget.max_steps)
 
 
@@ -238,6 +243,13 @@ def mode_continual(cfg: DictConfig) -> None:
     )
     print(f"summary: {root / 'summary.json'}")
     print(f"figures: {', '.join(str(p) for p in figs)}")
+    from .report import build_report
+
+    report = build_report(
+        settings.store, settings.store / "report", settings.tasks, list(cfg.budget.frontier),
+        cfg.budget.threshold, cfg.budget.max_steps,
+    )
+    print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
 
 
 def _continual_figures(summary: dict[str, Any], root: Path, tracker: Tracker) -> list[Path]:

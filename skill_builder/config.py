@@ -130,7 +130,7 @@ class Config:
     matrix: str | None = None  # a costs.csv for planning; null = build it from the store
     matrix_seeds: list[int] = field(default_factory=lambda: [0])  # seeds of the runs a missing matrix needs
     force: bool = False
-    progress: bool = True
+    jobs: int = 1  # parallel processes for the scratch and transfer runs a missing matrix needs
 
 
 def register() -> None:

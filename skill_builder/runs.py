@@ -154,30 +154,57 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
     return train_run(spec, tracker)
 
 
-def ensure_matrix(settings: Settings, seeds: list[int], transfers: bool = True, tracker_for: Any = None) -> Any:
+def ensure_matrix(
+    settings: Settings,
+    seeds: list[int],
+    transfers: bool = True,
+    tracking: dict[str, Any] | None = None,
+    jobs: int = 1,
+) -> Any:
     """The cost matrix of the store, first running every missing scratch run (and, with
-    `transfers`, every missing base -> target run) of the task set for `seeds`."""
+    `transfers`, every missing base -> target run) of the task set for `seeds`, `jobs` at a
+    time (separate processes). `tracking` holds Tracker arguments plus `group` and `config`."""
     from .costs import cost_matrix, load_records
 
-    for seed in seeds:
-        for task in settings.tasks:
-            _with_tracker(
-                tracker_for, f"train:{task}:s{seed}", lambda tr, t=task, s=seed: run_scratch(settings, t, s, tr)
-            )
-        if transfers:
-            for base in settings.tasks:
-                for target in settings.tasks:
-                    _with_tracker(
-                        tracker_for,
-                        f"transfer:{base}->{target}:s{seed}",
-                        lambda tr, b=base, t=target, s=seed: run_transfer(settings, b, t, s, tr),
-                    )
+    stages = [[(SCRATCH, t, s) for s in seeds for t in settings.tasks]]
+    if transfers:
+        stages.append([(b, t, s) for s in seeds for b in settings.tasks for t in settings.tasks])
+    for stage in stages:
+        todo = [job for job in stage if not (run_dir(settings.store, *job) / "record.json").exists() or settings.force]
+        if jobs > 1 and len(todo) > 1:
+            from joblib import Parallel, delayed
+
+            Parallel(n_jobs=jobs, backend="loky")(delayed(_matrix_job)(settings, *job, tracking) for job in todo)
+        else:
+            for job in stage:
+                _matrix_job(settings, *job, tracking)
     records, _ = load_records(settings.store)
     costs, _ = cost_matrix(records, settings.tasks)
     return costs
 
 
-def _with_tracker(tracker_for: Any, name: str, fn: Any) -> Any:
-    if tracker_for is None:
-        return fn(None)
-    return tracker_for(name, fn)
+def _matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> None:
+    from .tracking import Tracker
+
+    if not logging.getLogger().handlers:  # a fresh worker process: keep the progress lines
+        logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+
+    if base == SCRATCH:
+        name, tags, fn = f"train:{target}:s{seed}", ["train", "scratch"], run_scratch
+        args: tuple[Any, ...] = (settings, target, seed)
+    else:
+        name, tags, fn = f"transfer:{base}->{target}:s{seed}", ["transfer"], run_transfer
+        args = (settings, base, target, seed)
+    tracking = dict(tracking or {})
+    group, config = tracking.pop("group", None), tracking.pop("config", {})
+    tracker = Tracker(**tracking) if tracking else None
+    if tracker is None:
+        fn(*args)
+        return
+    tracker.start(name, group, tags, config)
+    code = 1
+    try:
+        fn(*args, tracker)
+        code = 0
+    finally:
+        tracker.finish(code)

@@ -82,5 +82,6 @@ def validate(cfg: Any) -> None:
     )
     _require(cfg.logger.init_timeout > 0, f"logger.init_timeout={cfg.logger.init_timeout} must be positive seconds")
     _require(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
+    _require(cfg.jobs >= 1, f"jobs={cfg.jobs} must be >= 1")
     if cfg.env.goal_index is not None:
         _require(0 <= cfg.env.goal_index < 50, f"env.goal_index={cfg.env.goal_index} must be in [0, 50) or null")

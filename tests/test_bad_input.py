@@ -1,0 +1,158 @@
+"""Bad input to the real CLI: one `error:` line naming the bad value, exit code 2, no
+traceback, and the store left exactly as it was."""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from skill_builder.io import write_atomic
+
+from .conftest import TINY, cli, snapshot
+
+PLAN = ["mode=plan", "task_set=pair"]
+TRANSFER = ["mode=transfer", "base=reach-v3", "target=drawer-close-v3"]
+
+# A matrix CSV per bad case, written once into the module folder as {dir}/NAME.csv.
+MATRICES = {
+    "no_scratch": "base,reach-v3,drawer-close-v3\nreach-v3,,10\ndrawer-close-v3,90,\n",
+    "negative": "base,reach-v3,drawer-close-v3\nscratch,-5,100\nreach-v3,,10\n",
+    "non_numeric": "base,reach-v3,drawer-close-v3\nscratch,lots,100\nreach-v3,,10\n",
+    "other_tasks": "base,reach-v3,push-v3\nscratch,100,100\nreach-v3,,10\n",
+    "no_base_column": "task,reach-v3,drawer-close-v3\nscratch,100,100\n",
+    "empty": "",
+}
+
+CASES = [
+    # tasks and bases
+    ("unknown-task", ["mode=train", "task=foo-v3"], "unknown task 'foo-v3'"),
+    ("unknown-target", ["mode=transfer", "base=reach-v3", "target=foo-v3"], "unknown target 'foo-v3'"),
+    ("unknown-base", ["mode=transfer", "base=foo-v3", "target=reach-v3"], "unknown base 'foo-v3'"),
+    ("unknown-task-in-task-set", ["mode=train", "task_set.tasks=[reach-v3,foo-v3]"], "'foo-v3'"),
+    ("empty-task-set", ["mode=train", "task_set.tasks=[]"], "task_set.tasks is empty"),
+    ("duplicate-task-in-task-set", ["mode=train", "task_set.tasks=[reach-v3,reach-v3]"], "duplicates"),
+    ("transfer-without-target", ["mode=transfer", "base=reach-v3"], "needs target="),
+    ("transfer-from-scratch", ["mode=transfer", "base=scratch", "target=reach-v3"], "needs base=TASK"),
+    ("missing-skill", ["mode=transfer", "base=window-open-v3", "target=reach-v3"], "no skill for base 'window-open-v3'"),
+    # groups and modes
+    ("unknown-curriculum-group", ["mode=plan", "curriculum=best"], "unknown curriculum 'best'"),
+    ("unknown-curriculum-rule", [*PLAN, "curriculum.rule=best"], "unknown curriculum rule 'best'"),
+    ("unknown-mode", ["mode=fly"], "unknown mode 'fly'"),
+    ("unknown-budget-preset", ["mode=train", "task=reach-v3", "budget=huge"], "unknown budget 'huge'"),
+    # the budget
+    ("threshold-zero", ["mode=train", "task=reach-v3", "budget.threshold=0"], "budget.threshold=0.0"),
+    ("threshold-above-one", ["mode=train", "task=reach-v3", "budget.threshold=1.5"], "budget.threshold=1.5"),
+    ("threshold-negative", ["mode=train", "task=reach-v3", "budget.threshold=-0.1"], "budget.threshold=-0.1"),
+    ("max-steps-zero", ["mode=train", "task=reach-v3", "budget.max_steps=0"], "budget.max_steps=0"),
+    ("max-steps-negative", ["mode=train", "task=reach-v3", "budget.max_steps=-5"], "budget.max_steps=-5"),
+    ("max-steps-not-integer", ["mode=train", "task=reach-v3", "budget.max_steps=1.5"], "budget.max_steps=1.5"),
+    ("max-steps-not-a-number", ["mode=train", "task=reach-v3", "budget.max_steps=abc"], "budget.max_steps=abc"),
+    (
+        "offset-not-below-max-steps",
+        ["mode=train", "task=reach-v3", "budget.rejection_offset=5000"],
+        "budget.rejection_offset=5000",
+    ),
+    ("offset-negative", ["mode=train", "task=reach-v3", "budget.rejection_offset=-1"], "budget.rejection_offset=-1"),
+    ("success-window-zero", ["mode=train", "task=reach-v3", "budget.success_window=0"], "budget.success_window=0"),
+    ("stop-at-below-threshold", ["mode=train", "task=reach-v3", "budget.stop_at=0.5"], "budget.stop_at=0.5"),
+    # unknown keys and wrong types
+    ("unknown-ppo-key", ["mode=train", "task=reach-v3", "ppo.n_env=4"], "unknown config key 'ppo.n_env'"),
+    ("unknown-top-level-key", ["mode=train", "task=reach-v3", "foo=1"], "unknown config key 'foo'"),
+    ("seed-not-a-number", ["mode=train", "task=reach-v3", "seed=abc"], "seed=abc"),
+    ("seed-negative", ["mode=train", "task=reach-v3", "seed=-1"], "seed=-1"),
+    ("n-envs-not-a-number", ["mode=train", "task=reach-v3", "ppo.n_envs=two"], "ppo.n_envs=two"),
+    ("bool-not-a-bool", ["mode=train", "task=reach-v3", "ppo.normalize_obs=maybe"], "ppo.normalize_obs=maybe"),
+    # PPO, transfer and logger values
+    ("batch-above-rollout", ["mode=train", "task=reach-v3", "ppo.batch_size=2000"], "ppo.batch_size=2000"),
+    ("unknown-activation", ["mode=train", "task=reach-v3", "ppo.activation=gelu"], "'gelu'"),
+    ("unknown-vec-env", ["mode=train", "task=reach-v3", "ppo.vec_env=ray"], "'ray'"),
+    ("gamma-zero", ["mode=train", "task=reach-v3", "ppo.gamma=0"], "ppo.gamma=0.0"),
+    ("unknown-value-init", [*TRANSFER, "transfer.value_init=bad"], "transfer.value_init 'bad'"),
+    ("unknown-logger-mode", ["mode=train", "task=reach-v3", "logger.mode=bad"], "logger.mode 'bad'"),
+    ("unknown-logger-backend", ["mode=train", "task=reach-v3", "logger.backend=bad"], "logger.backend 'bad'"),
+    ("init-timeout-zero", ["mode=train", "task=reach-v3", "logger.init_timeout=0"], "logger.init_timeout=0"),
+    ("goal-index-out-of-range", ["mode=train", "task=reach-v3", "env.goal_index=50"], "env.goal_index=50"),
+    # matrix files
+    ("matrix-without-scratch-row", [*PLAN, "matrix={dir}/no_scratch.csv"], "no 'scratch' row"),
+    ("matrix-negative-cost", [*PLAN, "matrix={dir}/negative.csv"], "bad cost -5"),
+    ("matrix-non-numeric-cost", [*PLAN, "matrix={dir}/non_numeric.csv"], "non-numeric cost 'lots'"),
+    ("matrix-other-tasks", [*PLAN, "matrix={dir}/other_tasks.csv"], "not in the task set: push-v3"),
+    ("matrix-without-base-column", [*PLAN, "matrix={dir}/no_base_column.csv"], "first column must be 'base'"),
+    ("matrix-empty-file", [*PLAN, "matrix={dir}/empty.csv"], "empty.csv"),
+    ("matrix-does-not-exist", [*PLAN, "matrix={dir}/nope.csv"], "nope.csv does not exist"),
+    # the skill and the store
+    (
+        "skill-with-other-network",
+        [*TRANSFER, "ppo.policy_net=[64,64]", "ppo.value_net=[64,64]"],
+        "network",
+    ),
+    ("store-not-writable", ["mode=train", "task=reach-v3", "store={dir}/file.txt/store"], "not writable"),
+]
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory) -> dict[str, Path]:
+    """A store with tiny scratch records of reach-v3 and drawer-close-v3, plus bad inputs."""
+    root = tmp_path_factory.mktemp("bad_input")
+    store, outputs = root / "store", root / "outputs"
+    for task in ("reach-v3", "drawer-close-v3"):
+        result = cli("mode=train", f"task={task}", *TINY, f"store={store}", f"outputs={outputs}")
+        assert result.returncode == 0, result.stderr
+    for name, text in MATRICES.items():
+        (root / f"{name}.csv").write_text(text)
+    (root / "file.txt").write_text("a regular file, not a folder\n")
+    return {"dir": root, "store": store, "outputs": outputs}
+
+
+def assert_one_line_error(result, names: str) -> None:
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error:"), lines[0]
+    assert names in lines[0]
+    assert "Traceback" not in result.stderr + result.stdout
+
+
+@pytest.mark.parametrize(("args", "names"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_error_and_leaves_the_store_alone(world, args, names) -> None:
+    before = snapshot(world["store"])
+    args = [a.format(dir=world["dir"]) for a in args]
+    result = cli(*TINY, f"store={world['store']}", f"outputs={world['outputs']}", *args, timeout=120)
+    assert_one_line_error(result, names)
+    assert snapshot(world["store"]) == before
+
+
+def test_corrupted_skill_is_one_line_error(world, tmp_path) -> None:
+    store = tmp_path / "store"
+    shutil.copytree(world["store"], store)
+    (model,) = store.glob("skills/reach-v3__from-scratch__*/model.zip")
+    data = bytearray(model.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    model.write_bytes(bytes(data))
+    before = snapshot(store)
+    result = cli(*TINY, *TRANSFER, "transfer.rejection=false", f"store={store}", f"outputs={tmp_path / 'out'}")
+    assert_one_line_error(result, "corrupted")
+    assert model.parent.name in result.stderr
+    assert snapshot(store) == before
+    assert not (store / "runs" / "reach-v3__drawer-close-v3").exists()
+
+
+def test_full_disk_keeps_the_old_file_and_leaves_no_temp_file(tmp_path, monkeypatch) -> None:
+    # a full disk cannot be simulated across the CLI's subprocess without root tricks, so
+    # fail the write in-process: the fsync before the rename reports ENOSPC
+    target = tmp_path / "record.json"
+    write_atomic(target, "old\n")
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError) as info:
+        write_atomic(target, "new content that does not fit\n")
+    assert info.value.errno == errno.ENOSPC
+    assert target.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["record.json"]
