@@ -246,8 +246,12 @@ def mode_continual(cfg: DictConfig) -> None:
     from .report import build_report
 
     report = build_report(
-        settings.store, settings.store / "report", settings.tasks, list(cfg.budget.frontier),
-        cfg.budget.threshold, cfg.budget.max_steps,
+        settings.store,
+        settings.store / "report",
+        settings.tasks,
+        list(cfg.budget.frontier),
+        cfg.budget.threshold,
+        cfg.budget.max_steps,
     )
     print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
 

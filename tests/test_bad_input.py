@@ -37,7 +37,11 @@ CASES = [
     ("duplicate-task-in-task-set", ["mode=train", "task_set.tasks=[reach-v3,reach-v3]"], "duplicates"),
     ("transfer-without-target", ["mode=transfer", "base=reach-v3"], "needs target="),
     ("transfer-from-scratch", ["mode=transfer", "base=scratch", "target=reach-v3"], "needs base=TASK"),
-    ("missing-skill", ["mode=transfer", "base=window-open-v3", "target=reach-v3"], "no skill for base 'window-open-v3'"),
+    (
+        "missing-skill",
+        ["mode=transfer", "base=window-open-v3", "target=reach-v3"],
+        "no skill for base 'window-open-v3'",
+    ),
     # groups and modes
     ("unknown-curriculum-group", ["mode=plan", "curriculum=best"], "unknown curriculum 'best'"),
     ("unknown-curriculum-rule", [*PLAN, "curriculum.rule=best"], "unknown curriculum rule 'best'"),

@@ -146,4 +146,3 @@ def test_each_multirun_job_is_its_own_run_in_the_sweep_group(tmp_path) -> None:
     assert len(runs) == 2
     assert sorted(r["name"] for r in runs) == ["train:drawer-close-v3:s0", "train:reach-v3:s0"]
     assert {r["group"] for r in runs} == {sweep.name}
-
