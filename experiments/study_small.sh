@@ -8,7 +8,8 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 SEEDS=${SEEDS:-0,1,2}
 JOBS=${JOBS:-2}
-EXP="experiment=study_small"
+EXTRA=${EXTRA:-}   # extra overrides for every stage, e.g. EXTRA="store=/elsewhere"
+EXP="experiment=study_small $EXTRA"
 LAUNCH="hydra/launcher=local hydra.launcher.n_jobs=$JOBS"
 STORE=$($PY -m skill_builder $EXP --cfg job --resolve | sed -n 's/^store: //p')
 echo "store: $STORE"
