@@ -29,6 +29,14 @@ def _scratch_curves(store: Path, task: str) -> list[pd.DataFrame]:
     return [read_curve(p.parent) for p in sorted((store / "runs" / f"{SCRATCH}__{task}").glob("seed*/curve.csv"))]
 
 
+def _pair_curves(store: Path, target: str, seed: int = 0) -> dict[str, pd.DataFrame]:
+    """Seed-`seed` curves of every run into `target`, scratch first."""
+    dirs = sorted(
+        store.glob(f"runs/*__{target}/seed{seed}/curve.csv"), key=lambda p: not p.parts[-3].startswith(SCRATCH)
+    )
+    return {p.parts[-3].split("__")[0]: read_curve(p.parent) for p in dirs}
+
+
 def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget: float) -> pd.DataFrame:
     """Forward transfer of each successful transfer attempt of the continual runs, against the
     target's first from-scratch curve (0 for tasks learned from scratch)."""
@@ -90,6 +98,12 @@ def build_report(
             written["scratch_curves"] = figures.plot_curves(
                 scratch_curves, out / "scratch_curves.png", title="From scratch (seed of the first record)"
             )
+        for target in tasks:
+            pair_curves = _pair_curves(store, target)
+            if len(pair_curves) > 1:
+                written[f"pairs_{target}"] = figures.plot_curves(
+                    pair_curves, out / f"pairs_{target}.png", title=f"Into {target}: scratch and every base (seed 0)"
+                )
     else:
         pred_stats = None
 
