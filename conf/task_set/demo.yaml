@@ -6,4 +6,4 @@ name: demo
 tasks:
   - reach-v3
   - drawer-close-v3
-  - button-press-topdown-v3
+  - window-open-v3
