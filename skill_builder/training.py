@@ -57,6 +57,11 @@ def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
     import torch as th
     from stable_baselines3 import PPO
 
+    # torch.distributions re-checks every Normal's arguments on creation, twice per env step
+    # and once per minibatch; the checks change no number and cost about a third of the
+    # policy's forward time here (see README, Throughput).
+    th.distributions.Distribution.set_default_validate_args(False)
+
     activation = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation]
     return PPO(
         "MlpPolicy",
