@@ -29,6 +29,25 @@ def _scratch_curves(store: Path, task: str) -> list[pd.DataFrame]:
     return [read_curve(p.parent) for p in sorted((store / "runs" / f"{SCRATCH}__{task}").glob("seed*/curve.csv"))]
 
 
+def scratch_table(records: list[Any], tasks: list[str], threshold: float) -> pd.DataFrame:
+    """Per task: env steps to `threshold` of every scratch seed (empty if not reached), mean, std."""
+    rows = []
+    for task in tasks:
+        runs = sorted((r for r in records if r.base == SCRATCH and r.task == task), key=lambda r: r.seed)
+        steps = {f"seed {r.seed}": r.threshold_steps.get(f"{threshold:g}") for r in runs}
+        values = [v for v in steps.values() if v is not None]
+        rows.append(
+            {
+                "task": task,
+                **steps,
+                "mean": float(np.mean(values)) if values else np.nan,
+                "std": float(np.std(values)) if values else np.nan,
+                "reached": f"{len(values)}/{len(runs)}",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def _pair_curves(store: Path, target: str, seed: int = 0) -> dict[str, pd.DataFrame]:
     """Seed-`seed` curves of every run into `target`, scratch first."""
     dirs = sorted(
@@ -72,6 +91,9 @@ def build_report(
     if records:
         costs, counts = cost_matrix(records, tasks, threshold=threshold)
         ratios = ratio_matrix(costs)
+        scratch = scratch_table(records, tasks, threshold)
+        scratch.to_csv(out / "scratch_table.csv", index=False)
+        md += [f"## From scratch: env steps to {threshold:g} success, per seed", "", metrics.to_markdown(scratch), ""]
         for name, frame in (("costs", costs), ("ratios", ratios), ("counts", counts)):
             write_matrix(frame, out / f"{name}.csv")
         written["heatmap"] = Path(figures.plot_ratio_heatmap(ratios, out / "heatmap.png"))
