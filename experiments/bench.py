@@ -205,33 +205,14 @@ def _measure_sb3(task: str, steps: int, seed: int) -> dict[str, Any]:
 
     from skill_builder.config import PPOConfig
     from skill_builder.envs import make_vec_env
+    from skill_builder.training import ppo_kwargs
 
     ppo = PPOConfig()
     th.set_num_threads(ppo.torch_threads)
     start, t0 = time.time(), time.perf_counter()
     venv = _normalized(make_vec_env(task, seed, ppo.n_envs, ppo.vec_env), ppo)
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=ppo.n_steps,
-        batch_size=ppo.batch_size,
-        n_epochs=ppo.n_epochs,
-        learning_rate=ppo.learning_rate,
-        gamma=ppo.gamma,
-        gae_lambda=ppo.gae_lambda,
-        clip_range=ppo.clip_range,
-        ent_coef=ppo.ent_coef,
-        vf_coef=ppo.vf_coef,
-        max_grad_norm=ppo.max_grad_norm,
-        policy_kwargs={
-            "net_arch": {"pi": list(ppo.policy_net), "vf": list(ppo.value_net)},
-            "activation_fn": {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation],
-            "log_std_init": ppo.log_std_init,
-        },
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    # the same hyperparameters as the trainer, none of its changes (argument validation stays on)
+    model = PPO("MlpPolicy", venv, **ppo_kwargs(ppo, seed))
     t1 = time.perf_counter()
     model.learn(steps)
     t2 = time.perf_counter()

@@ -52,8 +52,34 @@ def config_hash(ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: 
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def ppo_kwargs(ppo: PPOConfig, seed: int) -> dict[str, Any]:
+    """The keyword arguments of SB3's PPO for a preset: separate policy and value networks."""
+    import torch as th
+
+    return {
+        "n_steps": ppo.n_steps,
+        "batch_size": ppo.batch_size,
+        "n_epochs": ppo.n_epochs,
+        "learning_rate": ppo.learning_rate,
+        "gamma": ppo.gamma,
+        "gae_lambda": ppo.gae_lambda,
+        "clip_range": ppo.clip_range,
+        "ent_coef": ppo.ent_coef,
+        "vf_coef": ppo.vf_coef,
+        "max_grad_norm": ppo.max_grad_norm,
+        "policy_kwargs": {
+            "net_arch": {"pi": list(ppo.policy_net), "vf": list(ppo.value_net)},
+            "activation_fn": {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation],
+            "log_std_init": ppo.log_std_init,
+        },
+        "seed": seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+
+
 def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
-    """A fresh SB3 PPO with separate policy and value networks."""
+    """A fresh SB3 PPO for the preset `ppo` on `venv`."""
     import torch as th
     from stable_baselines3 import PPO
 
@@ -61,30 +87,7 @@ def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
     # and once per minibatch; the checks change no number and cost about a third of the
     # policy's forward time here (see README, Throughput).
     th.distributions.Distribution.set_default_validate_args(False)
-
-    activation = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation]
-    return PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=ppo.n_steps,
-        batch_size=ppo.batch_size,
-        n_epochs=ppo.n_epochs,
-        learning_rate=ppo.learning_rate,
-        gamma=ppo.gamma,
-        gae_lambda=ppo.gae_lambda,
-        clip_range=ppo.clip_range,
-        ent_coef=ppo.ent_coef,
-        vf_coef=ppo.vf_coef,
-        max_grad_norm=ppo.max_grad_norm,
-        policy_kwargs={
-            "net_arch": {"pi": list(ppo.policy_net), "vf": list(ppo.value_net)},
-            "activation_fn": activation,
-            "log_std_init": ppo.log_std_init,
-        },
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    return PPO("MlpPolicy", venv, **ppo_kwargs(ppo, seed))
 
 
 def make_training_env(spec: RunSpec) -> Any:
