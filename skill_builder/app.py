@@ -145,7 +145,7 @@ def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
     from .runs import ensure_matrix
 
     if cfg.matrix:
-        return read_matrix(Path(cfg.matrix), settings.tasks)
+        return censor_scratch(read_matrix(Path(cfg.matrix), settings.tasks), settings.budget.max_steps)
 
     tracking = {
         "backend": cfg.logger.backend,
@@ -185,7 +185,7 @@ def mode_plan(cfg: DictConfig) -> None:
     if cfg.matrix:
         from .costs import read_matrix
 
-        costs = read_matrix(Path(cfg.matrix), tasks)
+        costs = censor_scratch(read_matrix(Path(cfg.matrix), tasks), cfg.budget.max_steps)
     else:
         from .costs import cost_matrix
 

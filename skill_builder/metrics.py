@@ -59,20 +59,18 @@ def frontier_predicted(
     thresholds: Iterable[float],
     rules: Sequence[str] = DEFAULT_RULES,
     seeds: Sequence[int] = (0, 1, 2),
+    censor: float | None = None,
 ) -> pd.DataFrame:
     """Predicted total cost of each rule's plan at each success threshold (columns rule, threshold,
     seed, total).
 
-    At every threshold the cost matrix is rebuilt from the records' ``threshold_steps`` and the
-    rule re-planned; ``total`` is the plan's ``predicted_cost`` (NaN if the rule finds no plan,
-    e.g. when a task's scratch runs never reached that threshold).
-
-    - ``random``: the pooled matrix (mean over all record seeds), one row per *plan* seed in
-      ``seeds``, so its spread is that of the random order.
-    - deterministic rules (optimal, pessimal, scratch): one row per *record* seed ``s``, planned on
-      the matrix of the records with seed ``s``; a pair that seed never ran falls back to the pooled
-      cost (a pair it ran but failed stays failed). The spread thus comes from the training seeds.
-      With records of a single seed this is the single pooled plan, labelled with that seed.
+    At every threshold the cost matrix is rebuilt from the records' ``threshold_steps`` and each
+    rule re-planned; ``total`` is the plan's ``predicted_cost``. Every rule is planned on the same
+    matrices: one per *record* seed ``s`` (the records with seed ``s``; a pair that seed never ran
+    takes the pooled all-seed cost, a pair it ran but failed stays failed), so the spread comes
+    from the training seeds. ``random`` is planned with every plan seed in ``seeds`` on each of
+    those matrices. ``censor``: a task whose scratch runs never reached the threshold costs that
+    many steps (the budget), as the continual learner plans it; without it such a plan is NaN.
     """
     if tasks is None:
         tasks = sorted({r.task for r in records} | {r.base for r in records if r.base != SCRATCH})
@@ -82,21 +80,17 @@ def frontier_predicted(
     for thr in thresholds:
         thr = float(thr)
         pooled, _ = cost_matrix(records, tasks, threshold=thr)
-        for rule in rules:
-            if rule == "random":
-                for s in seeds:
-                    rows.append(
-                        dict(
-                            rule=rule,
-                            threshold=thr,
-                            seed=int(s),
-                            total=_planned_total(pooled, rule, s, tasks),
-                        )
-                    )
-                continue
-            for s in record_seeds:
-                costs = pooled if len(record_seeds) == 1 else _seed_matrix(records, s, tasks, thr, pooled)
-                rows.append(dict(rule=rule, threshold=thr, seed=int(s), total=_planned_total(costs, rule, None, tasks)))
+        for s in record_seeds:
+            costs = pooled if len(record_seeds) == 1 else _seed_matrix(records, s, tasks, thr, pooled)
+            if censor is not None:
+                costs = costs.copy()
+                costs.loc[SCRATCH] = costs.loc[SCRATCH].fillna(float(censor))
+            for rule in rules:
+                plan_seeds = list(seeds) if rule == "random" else [None]
+                for p in plan_seeds:
+                    total = _planned_total(costs, rule, p, tasks)
+                    # random rows are labelled by their plan seed, the others by the record seed
+                    rows.append(dict(rule=rule, threshold=thr, seed=int(s if p is None else p), total=total))
     return pd.DataFrame(rows, columns=FRONTIER_COLUMNS)
 
 

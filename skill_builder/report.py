@@ -88,6 +88,7 @@ def build_report(
     written: dict[str, Path] = {}
     md = [f"# skill-builder report: `{store}`", ""]
 
+    plans: dict[str, Any] = {}
     if records:
         costs, counts = cost_matrix(records, tasks, threshold=threshold)
         ratios = ratio_matrix(costs)
@@ -112,7 +113,7 @@ def build_report(
                 md += [f"**{rule}** (predicted {c.predicted_cost:,.0f} env steps)", "", "```", c.render(), "```", ""]
         except UserError as ex:
             log.warning("no curriculum trees: %s", ex)
-        predicted = metrics.frontier_predicted(records, tasks, thresholds, RULES)
+        predicted = metrics.frontier_predicted(records, tasks, thresholds, RULES, censor=budget)
         predicted.to_csv(out / "frontier_predicted.csv", index=False)
         pred_stats = metrics.frontier_stats(predicted)
         scratch_curves = {t: c[0] for t in tasks if (c := _scratch_curves(store, t))}
@@ -172,12 +173,58 @@ def build_report(
         act_stats = None
     if pred_stats is not None or act_stats is not None:
         written["frontier"] = figures.plot_frontier(pred_stats, act_stats, out / "frontier.png")
+        md += claims(pred_stats, act_stats, costs if records else None, (plans or {}).get("optimal"))
     if problems:
         md += ["## Skipped records", ""] + [f"- `{p}`: {why}" for p, why in problems] + [""]
     md += ["Figures: " + ", ".join(f"`{p.name}`" for p in written.values()), ""]
     write_atomic(out / "summary.md", "\n".join(md))
     written["summary"] = out / "summary.md"
     return written
+
+
+def claims(
+    pred: pd.DataFrame | None, act: pd.DataFrame | None, costs: pd.DataFrame | None, optimal: Any = None
+) -> list[str]:
+    """The paper's claims, checked against this store's numbers (markdown lines)."""
+    lines = ["## The paper's claims, checked", ""]
+
+    def means(stats: pd.DataFrame | None) -> pd.DataFrame:
+        if stats is None or stats.empty:
+            return pd.DataFrame()
+        return stats.pivot(index="threshold", columns="rule", values="mean")
+
+    for label, stats in (("predicted", means(pred)), ("actual", means(act))):
+        if stats.empty or "scratch" not in stats:
+            continue
+        for thr, row in stats.iterrows():
+            parts = [f"{r} {row[r] / row['scratch']:.2f}" for r in RULES if r in row and np.isfinite(row[r])]
+            verdicts = []
+            if "optimal" in row:
+                verdicts.append("optimal <= scratch" if row["optimal"] <= row["scratch"] else "optimal > scratch")
+            others = [row[r] for r in RULES if r in row and r != "pessimal" and np.isfinite(row[r])]
+            if "pessimal" in row and others:
+                verdicts.append("pessimal worst" if row["pessimal"] >= max(others) else "pessimal not worst")
+            lines.append(f"- {label} at {thr:g}: total / scratch total = {', '.join(parts)} ({'; '.join(verdicts)})")
+    if optimal is not None and costs is not None:
+        order = [t for t in optimal.order]
+        scratch_cost = [float(costs.loc[SCRATCH, t]) for t in order]
+        rank = pd.Series(scratch_cost).rank().to_numpy()
+        rho = float(np.corrcoef(np.arange(len(order)), rank)[0, 1]) if len(order) > 2 else float("nan")
+        listed = ", ".join(f"{t} ({c:,.0f})" for t, c in zip(order, scratch_cost, strict=True))
+        lines.append(
+            f"- optimal learning order with scratch costs: {listed}; rank correlation of position and "
+            f"scratch cost {rho:+.2f} (negative: harder tasks first)"
+        )
+    if pred is not None and act is not None and not pred.empty and not act.empty:
+        both = means(pred).join(means(act), lsuffix="_pred", rsuffix="_act", how="inner")
+        for thr, row in both.iterrows():
+            parts = [
+                f"{r} {row[f'{r}_act'] / row[f'{r}_pred']:.2f}"
+                for r in RULES
+                if f"{r}_act" in row and f"{r}_pred" in row and np.isfinite(row[f"{r}_act"])
+            ]
+            lines.append(f"- actual / predicted at {thr:g}: {', '.join(parts)}")
+    return [*lines, ""]
 
 
 def _matrix_md(frame: pd.DataFrame, fmt: str) -> str:

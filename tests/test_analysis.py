@@ -331,3 +331,10 @@ def test_continual_curve_and_plot_curves(tmp_path: Path):
     assert_png(figures.plot_curves({"optimal seed 0": frame}, tmp_path / "run.png", boundaries=bounds))
     both = {"scratch": LINEAR, "transfer": curve([0, 5000], [0, 1])}
     assert_png(figures.plot_curves(both, tmp_path / "curves.png"))
+
+
+def test_frontier_predicted_censors_unreached_scratch_costs_at_the_budget():
+    df = metrics.frontier_predicted(SEED0, [R, P], [0.95], rules=("optimal", "scratch"), censor=1000)
+    totals = df.set_index("rule")["total"]
+    assert totals["scratch"] == 2000  # neither task reached 0.95: both cost the budget
+    assert totals["optimal"] == 2000  # no transfer reached 0.95 either
