@@ -10,6 +10,7 @@ defaults:
   - _self_
   - optional sweep: null
   - optional experiment: null
+  - override hydra/help: skill_builder
 
 # parallel processes for the scratch and transfer runs a missing matrix needs (one per core)
 jobs: 2
