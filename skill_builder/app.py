@@ -54,9 +54,10 @@ def make_tracker(cfg: DictConfig) -> Tracker:
     )
 
 
-def _tracked(cfg: DictConfig, name: str, tags: list[str], fn: Any) -> Any:
+def _tracked(cfg: DictConfig, name: str, tags: list[str], fn: Any, group: str | None = None) -> Any:
+    """Run `fn(tracker)` inside one tracker run, finished with the exit status whatever happens."""
     tracker = make_tracker(cfg)
-    tracker.start(name, cfg.logger.group or sweep_group(), tags, to_container(cfg))
+    tracker.start(name, group or cfg.logger.group or sweep_group(), tags, to_container(cfg))
     code = 1
     try:
         result = fn(tracker)
@@ -71,6 +72,15 @@ def _summarise(tracker: Tracker, record: Any, scratch_cost: float | None = None)
     if scratch_cost and record.cost is not None:
         values["A"] = record.cost / scratch_cost
     tracker.summary(values)
+
+
+def scratch_cost(store: Path, task: str) -> float | None:
+    """Mean steps to the threshold of `task`'s scratch records (None if none reached it)."""
+    from .costs import cost_matrix, load_records
+
+    records, _ = load_records(store)
+    value = cost_matrix([r for r in records if r.task == task and r.base == SCRATCH], [task])[0].loc[SCRATCH, task]
+    return None if value != value else float(value)
 
 
 def mode_train(cfg: DictConfig) -> None:
@@ -105,7 +115,7 @@ def mode_transfer(cfg: DictConfig) -> None:
 
     def job(tracker: Tracker) -> Any:
         record = run_transfer(settings, cfg.base, cfg.target, cfg.seed, tracker)
-        _summarise(tracker, record)
+        _summarise(tracker, record, scratch_cost(settings.store, cfg.target))
         return record
 
     record = _tracked(cfg, f"transfer:{cfg.base}->{cfg.target}:s{cfg.seed}", ["transfer"], job)
@@ -214,22 +224,15 @@ def mode_continual(cfg: DictConfig) -> None:
     plan_seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     evaluation = OmegaConf.to_object(cfg.evaluation)
 
+    root = continual_dir(settings.store, rule, cfg.seed)
+
     def job(tracker: Tracker) -> Any:
         summary = run_continual(settings, costs, rule, cfg.seed, plan_seed, evaluation, tracker)
         tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
-        return summary
+        return summary, _continual_figures(summary, root, tracker)
 
     group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
-    tracker = make_tracker(cfg)
-    tracker.start(f"continual:{rule}:s{cfg.seed}", group, ["continual", rule], to_container(cfg))
-    code = 1
-    try:
-        summary = job(tracker)
-        root = continual_dir(settings.store, rule, cfg.seed)
-        figs = _continual_figures(summary, root, tracker)
-        code = 0
-    finally:
-        tracker.finish(code)
+    summary, figs = _tracked(cfg, f"continual:{rule}:s{cfg.seed}", ["continual", rule], job, group)
     t = summary["totals"]
     print(
         f"continual ({rule}, seed {cfg.seed}) learned {len(summary['order'])} tasks: " + " -> ".join(summary["order"])

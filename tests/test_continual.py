@@ -99,10 +99,10 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
     matrix = _matrix(
         tmp_path / "costs.csv",
         {
-            "scratch": {"reach-v3": 100, "drawer-close-v3": 100, "button-press-topdown-v3": 300},
-            "reach-v3": {"drawer-close-v3": 10, "button-press-topdown-v3": 500},
-            "drawer-close-v3": {"reach-v3": 90, "button-press-topdown-v3": 20},
-            "button-press-topdown-v3": {"reach-v3": 1000, "drawer-close-v3": 1000},
+            "scratch": {"reach-v3": 100, "drawer-close-v3": 100, "window-open-v3": 300},
+            "reach-v3": {"drawer-close-v3": 10, "window-open-v3": 500},
+            "drawer-close-v3": {"reach-v3": 90, "window-open-v3": 20},
+            "window-open-v3": {"reach-v3": 1000, "drawer-close-v3": 1000},
         },
     )
     out = tmp_path / "out"
@@ -119,7 +119,7 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
     assert plan["parent"] == {
         "reach-v3": "scratch",
         "drawer-close-v3": "reach-v3",
-        "button-press-topdown-v3": "drawer-close-v3",
+        "window-open-v3": "drawer-close-v3",
     }
     assert plan["predicted_cost"] == 130 and "predicted total 130" in result.stdout
 
@@ -128,8 +128,8 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
     ("rows", "message"),
     [
         ({"reach-v3": {"reach-v3": 1}}, "no 'scratch' row"),
-        ({"scratch": {"reach-v3": -5, "drawer-close-v3": 1, "button-press-topdown-v3": 1}}, "bad cost -5"),
-        ({"scratch": {"reach-v3": "lots", "drawer-close-v3": 1, "button-press-topdown-v3": 1}}, "non-numeric"),
+        ({"scratch": {"reach-v3": -5, "drawer-close-v3": 1, "window-open-v3": 1}}, "bad cost -5"),
+        ({"scratch": {"reach-v3": "lots", "drawer-close-v3": 1, "window-open-v3": 1}}, "non-numeric"),
         ({"scratch": {"reach-v3": 1, "push-v3": 1}}, "differ from the task set"),
     ],
 )
