@@ -13,6 +13,7 @@ reuses the attempts already recorded, so an interrupted run continues where it s
 from __future__ import annotations
 
 import logging
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from .config import EvalConfig
 from .curriculum import Curriculum, plan
 from .errors import UserError
 from .io import read_json, write_json
-from .records import RunRecord, read_record
+from .records import RunRecord, read_curve, read_record, run_dir, write_record
 from .runs import Settings, scratch_curve
 from .skills import Skill, SkillLibrary
 from .tasks import SCRATCH
@@ -65,6 +66,10 @@ def _attempt(
         record = read_record(out)
         log.info("reusing attempt %s (%s)", out.name, record.outcome)
         return record, out
+    if base == SCRATCH:
+        reused = _reuse_scratch_run(settings, target, seed, out, library)
+        if reused is not None:
+            return reused, out
     reference = None
     if base != SCRATCH and settings.transfer.rejection:
         reference = scratch_curve(settings, target)
@@ -87,6 +92,33 @@ def _attempt(
         config=settings.config,
     )
     return train_run(spec, tracker), out
+
+
+def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, library: SkillLibrary) -> RunRecord | None:
+    """A scratch attempt is the store's scratch run of the same task, seed and settings: runs
+    are deterministic, so when that run is recorded its record, curve and skill are copied in
+    (its env steps still count toward the continual total) instead of training it again."""
+    source = run_dir(settings.store, SCRATCH, task, seed)
+    if not (source / "record.json").exists():
+        return None
+    try:
+        record = read_record(source)
+        skill = settings.library.get(record.skill) if record.skill else None
+    except UserError as ex:
+        log.warning("not reusing %s: %s", source, ex)
+        return None
+    if skill is None or record.config_hash != settings.hash_for(SCRATCH):
+        return None
+    copied = library.root / skill.id
+    if not copied.exists():
+        library.root.mkdir(parents=True, exist_ok=True)
+        tmp = library.root / f".{skill.id}.copy"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(skill.path, tmp)
+        tmp.rename(copied)
+    write_record(out, record, read_curve(source))
+    log.info("scratch attempt %s: reusing the identical run %s", out.name, source)
+    return record
 
 
 def check_rejection_inputs(settings: Settings, tasks: list[str]) -> None:

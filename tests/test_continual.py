@@ -138,3 +138,25 @@ def test_bad_matrices_are_clear_errors(tmp_path, rows, message) -> None:
     result = cli("mode=plan", f"matrix={matrix}", "logger=disabled", f"store={tmp_path / 'store'}")
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_scratch_attempts_reuse_the_identical_store_run(scratch_store, tmp_path) -> None:
+    matrix = _matrix(
+        tmp_path / "costs.csv",
+        {
+            "scratch": {"reach-v3": 1000, "drawer-close-v3": 2000},
+            "reach-v3": {"drawer-close-v3": None},
+            "drawer-close-v3": {"reach-v3": None},
+        },
+    )
+    result = cli("curriculum=scratch", *PAIR, "seed=0", f"matrix={matrix}", f"store={scratch_store}", "force=true")
+    assert result.returncode == 0, result.stderr
+    root = scratch_store / "continual" / "scratch" / "seed0"
+    stored = read_record(run_dir(scratch_store, "scratch", "reach-v3", 0))
+    attempt = read_record(root / "attempts" / "01_scratch__reach-v3")
+    assert attempt.created == stored.created and attempt.env_steps == stored.env_steps
+    assert (root / "skills" / stored.skill / "model.zip").exists()  # the run's own library has it
+    summary = read_json(root / "summary.json")
+    assert summary["totals"]["env_steps"] == sum(
+        read_record(run_dir(scratch_store, "scratch", t, 0)).env_steps for t in ("reach-v3", "drawer-close-v3")
+    )
