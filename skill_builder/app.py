@@ -297,6 +297,18 @@ def mode_report(cfg: DictConfig) -> None:
     print("wrote " + ", ".join(str(p) for p in written.values()))
 
 
+def _check_launcher(cfg: DictConfig) -> None:
+    # loky (the joblib launcher's backend) has no forkserver/spawn context for SubprocVecEnv
+    try:
+        target = str(HydraConfig.get().launcher.get("_target_", ""))
+    except ValueError:
+        return
+    if cfg.ppo.vec_env == "subproc" and "joblib" in target.lower():
+        raise UserError(
+            "ppo.vec_env=subproc does not work inside a joblib job; use ppo.vec_env=dummy or another launcher"
+        )
+
+
 MODES = {
     "train": mode_train,
     "transfer": mode_transfer,
@@ -312,6 +324,7 @@ def main(cfg: DictConfig) -> None:
     """python -m skill_builder [mode=...] [group=option ...] [key=value ...]"""
     try:
         validate(cfg)
+        _check_launcher(cfg)
         check_writable(Path(cfg.store))
         MODES[cfg.mode.name](cfg)
     except UserError as ex:

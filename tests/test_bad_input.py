@@ -160,3 +160,19 @@ def test_full_disk_keeps_the_old_file_and_leaves_no_temp_file(tmp_path, monkeypa
     assert info.value.errno == errno.ENOSPC
     assert target.read_text() == "old\n"
     assert [p.name for p in tmp_path.iterdir()] == ["record.json"]
+
+
+def test_subproc_envs_inside_a_joblib_job_is_a_clear_error(tmp_path) -> None:
+    result = cli(
+        "-m",
+        "mode=train",
+        "task=reach-v3",
+        *TINY,
+        "ppo.vec_env=subproc",
+        "hydra/launcher=local",
+        f"store={tmp_path / 'store'}",
+        f"outputs={tmp_path / 'out'}",
+    )
+    assert result.returncode != 0
+    assert "ppo.vec_env=subproc does not work inside a joblib job" in result.stderr
+    assert not (tmp_path / "store" / "runs").exists()
