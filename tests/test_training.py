@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pandas as pd
-import pytest
 from stable_baselines3 import PPO
 
 from skill_builder.callbacks import RecordLearningCurve, StopTrainingOnSuccessRate
@@ -105,11 +104,9 @@ def test_reach_learns_to_90_percent_with_default_preset(store) -> None:
     assert "steps to 0.9 success: " + str(record.cost) in result.stdout
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_different_seeds_different_curves(store, seed) -> None:
-    assert cli("mode=train", "task=reach-v3", *TINY, f"seed={seed}", f"store={store}").returncode == 0
-    other = 1 - seed
-    assert cli("mode=train", "task=reach-v3", *TINY, f"seed={other}", f"store={store}").returncode == 0
-    a = read_curve(run_dir(store, "scratch", "reach-v3", seed))
-    b = read_curve(run_dir(store, "scratch", "reach-v3", other))
+def test_different_seeds_different_curves(store) -> None:
+    for seed in (0, 1):
+        assert cli("mode=train", "task=reach-v3", *TINY, f"seed={seed}", f"store={store}").returncode == 0
+    a = read_curve(run_dir(store, "scratch", "reach-v3", 0))
+    b = read_curve(run_dir(store, "scratch", "reach-v3", 1))
     assert not np.allclose(a["mean_return"], b["mean_return"])
