@@ -110,3 +110,24 @@ def test_different_seeds_different_curves(store) -> None:
     a = read_curve(run_dir(store, "scratch", "reach-v3", 0))
     b = read_curve(run_dir(store, "scratch", "reach-v3", 1))
     assert not np.allclose(a["mean_return"], b["mean_return"])
+
+
+def test_speed_changes_leave_what_is_learned_identical() -> None:
+    """build_model's speed-ups (no distribution argument checks) are exact: same seed, same weights
+    as plain SB3 PPO with identical hyperparameters."""
+    import torch as th
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from skill_builder.envs import env_factories
+    from skill_builder.training import ppo_kwargs
+
+    ppo = PPOConfig(n_envs=2, n_steps=250, batch_size=250, policy_net=[32, 32], value_net=[32, 32])
+
+    def venv():
+        return VecNormalize(DummyVecEnv(env_factories("reach-v3", 0, ppo.n_envs)))
+
+    th.distributions.Distribution.set_default_validate_args(True)
+    plain = PPO("MlpPolicy", venv(), **ppo_kwargs(ppo, seed=3)).learn(1500)
+    ours = build_model(ppo, venv(), seed=3).learn(1500)
+    a, b = plain.policy.state_dict(), ours.policy.state_dict()
+    assert all(th.equal(a[k], b[k]) for k in a)
