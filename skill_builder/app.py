@@ -207,8 +207,14 @@ def mode_plan(cfg: DictConfig) -> None:
     curriculum = plan(costs, cfg.curriculum.rule, seed=seed, tasks=tasks)
     path = output_dir() / "curriculum.json"
     write_json(path, {"kind": "curriculum", **curriculum.to_dict(), "matrix": cfg.matrix})
+    from .figures import plot_trees
+
+    picture = plot_trees({cfg.curriculum.rule: curriculum}, output_dir() / "curriculum.png")
     print(curriculum.render())
-    print(f"\n{cfg.curriculum.rule}: predicted total {curriculum.predicted_cost:,.0f} env steps; wrote {path}")
+    print(
+        f"\n{cfg.curriculum.rule}: predicted total {curriculum.predicted_cost:,.0f} env steps; "
+        f"wrote {path} and {picture}"
+    )
 
 
 def mode_continual(cfg: DictConfig) -> None:

@@ -122,6 +122,7 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
         "window-open-v3": "drawer-close-v3",
     }
     assert plan["predicted_cost"] == 130 and "predicted total 130" in result.stdout
+    assert (out / "curriculum.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.parametrize(
