@@ -4,8 +4,8 @@ defaults:
 
 partition: null
 timeout_min: 720
-cpus_per_task: 2
-mem_gb: 8
+cpus_per_task: 1
+mem_gb: 4
 tasks_per_node: 1
 nodes: 1
 array_parallelism: 64
