@@ -29,7 +29,7 @@ from .records import RunRecord, read_curve, read_record, run_dir, write_record
 from .runs import Settings, scratch_curve
 from .skills import Skill, SkillLibrary
 from .tasks import SCRATCH
-from .training import RunSpec, train_run
+from .training import train_run
 
 log = logging.getLogger(__name__)
 
@@ -73,23 +73,17 @@ def _attempt(
     reference = None
     if base != SCRATCH and settings.transfer.rejection:
         reference = scratch_curve(settings, target)
-    spec = RunSpec(
-        task=target,
-        seed=seed,
-        ppo=settings.ppo,
-        budget=settings.budget,
-        out_dir=out,
-        library=library,
+    spec = settings.spec(
+        target,
+        seed,
+        out,
+        library,
         base=base,
         base_skill=skills.get(base),
         base_library=library,
-        transfer=settings.transfer,
-        env=settings.env,
         scratch_curve=reference,
         # a scratch run that ran out of budget still yields the skill later tasks build on
         save_skill="always" if base == SCRATCH else "success",
-        progress_every=settings.progress_every,
-        config=settings.config,
     )
     return train_run(spec, tracker), out
 

@@ -39,24 +39,6 @@ def load_records(root: Path) -> tuple[list[RunRecord], list[tuple[Path, str]]]:
     return records, problems
 
 
-def records_frame(records: list[RunRecord]) -> pd.DataFrame:
-    """One row per record: base, task, seed, outcome, cost, env_steps, steps per threshold."""
-    rows = []
-    for r in records:
-        row = {
-            "base": r.base,
-            "task": r.task,
-            "seed": r.seed,
-            "outcome": r.outcome,
-            "cost": r.cost,
-            "env_steps": r.env_steps,
-            "wall_time": r.wall_time,
-        }
-        row.update({f"steps@{k}": v for k, v in r.threshold_steps.items()})
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
 def _cost_at(r: RunRecord, threshold: float | None) -> float:
     if threshold is None or abs(threshold - r.threshold) < 1e-9:
         return float(r.cost) if r.cost is not None else np.nan

@@ -84,19 +84,3 @@ def read_record(directory: Path) -> RunRecord:
 def read_curve(directory: Path) -> pd.DataFrame:
     """Read a run's learning curve."""
     return pd.read_csv(Path(directory) / "curve.csv")
-
-
-def iter_record_dirs(root: Path) -> list[Path]:
-    """Every folder under `root` holding a record.json, sorted."""
-    return sorted(p.parent for p in Path(root).rglob("record.json"))
-
-
-def first_reached(curve: pd.DataFrame, threshold: float, window_full: bool = True) -> int | None:
-    """The first env step at which the curve's success rate reached `threshold`."""
-    if curve.empty:
-        return None
-    rows = curve
-    if window_full and "window_full" in curve:
-        rows = curve[curve["window_full"].astype(bool)]
-    hit = rows[rows["success_rate"] >= threshold - 1e-12]
-    return None if hit.empty else int(hit["env_steps"].iloc[0])

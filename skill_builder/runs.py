@@ -53,6 +53,22 @@ class Settings:
     def library(self) -> SkillLibrary:
         return SkillLibrary(self.store / "skills")
 
+    def spec(self, task: str, seed: int, out_dir: Path, library: SkillLibrary | None = None, **extra: Any) -> RunSpec:
+        """A RunSpec with this view's settings; `extra` sets the run-specific fields."""
+        return RunSpec(
+            task=task,
+            seed=seed,
+            ppo=self.ppo,
+            budget=self.budget,
+            out_dir=out_dir,
+            library=library or self.library,
+            transfer=self.transfer,
+            env=self.env,
+            progress_every=self.progress_every,
+            config=self.config,
+            **extra,
+        )
+
     def hash_for(self, base: str) -> str:
         return config_hash(self.ppo, self.budget, self.env, self.transfer if base != SCRATCH else None)
 
@@ -93,19 +109,7 @@ def run_scratch(settings: Settings, task: str, seed: int, tracker: Any = None) -
     found = existing_record(settings, SCRATCH, task, seed)
     if found is not None:
         return found
-    spec = RunSpec(
-        task=task,
-        seed=seed,
-        ppo=settings.ppo,
-        budget=settings.budget,
-        out_dir=run_dir(settings.store, SCRATCH, task, seed),
-        library=settings.library,
-        transfer=settings.transfer,
-        env=settings.env,
-        progress_every=settings.progress_every,
-        config=settings.config,
-    )
-    return train_run(spec, tracker)
+    return train_run(settings.spec(task, seed, run_dir(settings.store, SCRATCH, task, seed)), tracker)
 
 
 def base_skill_for(settings: Settings, base: str, seed: int) -> Any:
@@ -135,21 +139,14 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
                 f"needs its curve); run: python -m skill_builder mode=train task={target} "
                 f"store={settings.store}, or set transfer.rejection=false"
             )
-    spec = RunSpec(
-        task=target,
-        seed=seed,
-        ppo=settings.ppo,
-        budget=settings.budget,
-        out_dir=run_dir(settings.store, base, target, seed),
-        library=settings.library,
+    spec = settings.spec(
+        target,
+        seed,
+        run_dir(settings.store, base, target, seed),
         base=base,
         base_skill=skill,
         base_library=settings.library,
-        transfer=settings.transfer,
-        env=settings.env,
         scratch_curve=reference,
-        progress_every=settings.progress_every,
-        config=settings.config,
     )
     return train_run(spec, tracker)
 

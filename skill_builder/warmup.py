@@ -122,9 +122,8 @@ def warm_up_value_function(
     target = targets()
     loss_before, ev_before = full_loss(target)
     best, stale, epochs = loss_before, 0, 0
-    target_epochs = range(1, max_epochs + 1)
     n = T * n_envs
-    for epochs in target_epochs:  # noqa: B007 (epochs is reported)
+    for epochs in range(1, max_epochs + 1):  # noqa: B007 (the last value is reported)
         for idx in np.array_split(rng.permutation(n), max(1, n // batch_size)):
             pred = policy.predict_values(obs[idx]).flatten()
             loss = th.mean((pred - target[idx]) ** 2)
