@@ -9,12 +9,16 @@ For every task, one after another and each in a fresh subprocess (no shared cach
    raw_norm: the same wrapped in VecNormalize like the trainer; resets included, setup excluded;
 2. train:    skill_builder.training.train_run with the default PPO preset and a budget it never stops early;
 3. sb3:      plain stable_baselines3.PPO with the same hyperparameters, VecNormalize and no callbacks;
-4. sweep:    two `train` jobs of the task (seeds 0 and 1) started together, against the solo `train` job;
-5. memory:   each job's peak RSS (ru_maxrss).
+4. transfer: a whole transfer into the task (clone of a drawer-close-v3 skill, value warm-up, fine-tuning,
+             rejection off) of the same env steps as `train` (warm-up included), against that scratch run;
+5. sweep:    two `train` jobs of the task (seeds 0 and 1) started together, against the solo `train` job;
+6. memory:   each job's peak RSS (ru_maxrss).
+
+The transfer's base skill is trained once per bench, before anything is timed (BASE_STEPS env steps).
 
 Training rates are env steps / wall of the whole call (env and model construction included); the learn-only rate
 is reported too. Timings are only meaningful on an otherwise idle machine: the load average is recorded.
-Internal: `--worker KIND TASK N [--seed S] [--wait-go]` runs one measurement and prints one JSON line.
+Internal: `--worker KIND TASK N [--seed S] [--store PATH] [--wait-go]` runs one measurement and prints one JSON line.
 """
 
 from __future__ import annotations
@@ -43,12 +47,14 @@ if str(PROJECT_ROOT) not in sys.path:
 DEFAULT_TASKS = ("reach-v3", "pick-place-v3")
 DEFAULT_OUT = PROJECT_ROOT / "outputs" / "bench" / "bench.json"
 TRAIN_STEPS, RAW_STEPS, QUICK_STEPS, PROFILE_STEPS = 40_000, 20_000, 4_000, 20_000
-KINDS = ("raw", "raw_norm", "train", "sb3")
+KINDS = ("raw", "raw_norm", "train", "sb3", "transfer")
+BASE_TASK, BASE_STEPS = "drawer-close-v3", 8_000  # the transfers' base skill (trained, not timed)
 LABELS = {
     "raw": "raw DummyVecEnv",
     "raw_norm": "raw DummyVecEnv+VecNormalize",
     "train": "skill-builder train_run",
     "sb3": "plain SB3 PPO",
+    "transfer": "transfer, warm-up included",
     "sweep0": "sweep job A (parallel)",
     "sweep1": "sweep job B (parallel)",
 }
@@ -157,14 +163,17 @@ class _LearnTimer:
         PPO.learn = self._orig  # type: ignore[method-assign]
 
 
-def _bench_spec(task: str, steps: int, seed: int, root: Path) -> Any:
-    """A RunSpec with the default PPO preset and a budget that always runs to `steps` env steps."""
-    from skill_builder.config import BudgetConfig, PPOConfig
+def _bench_spec(task: str, steps: int, seed: int, root: Path, base_store: Path | None = None) -> Any:
+    """A RunSpec with the default PPO preset and a budget that always runs to `steps` env steps;
+    with `base_store`, a transfer from its BASE_TASK skill (default transfer settings, rejection off)."""
+    from dataclasses import replace
+
+    from skill_builder.config import BudgetConfig, PPOConfig, TransferConfig
     from skill_builder.skills import SkillLibrary
     from skill_builder.training import RunSpec
 
     budget = BudgetConfig(name="bench", threshold=1.0, max_steps=steps, success_window=10**9)
-    return RunSpec(
+    spec = RunSpec(
         task=task,
         seed=seed,
         ppo=PPOConfig(),
@@ -172,24 +181,38 @@ def _bench_spec(task: str, steps: int, seed: int, root: Path) -> Any:
         out_dir=root / "run",
         library=SkillLibrary(root / "skills"),
     )
+    if base_store is not None:
+        library = SkillLibrary(base_store / "skills")
+        spec.base, spec.base_skill, spec.base_library = BASE_TASK, library.find(BASE_TASK), library
+        spec.base_seed, spec.transfer = seed, replace(TransferConfig(), rejection=False)
+    return spec
 
 
-def _measure_train(task: str, steps: int, seed: int) -> dict[str, Any]:
-    """skill-builder's whole training call: env, model, learn with its callbacks, record and skill save."""
+def _measure_train(task: str, steps: int, seed: int, base_store: Path | None = None) -> dict[str, Any]:
+    """skill-builder's whole training call: env, model, learn with its callbacks, record and skill save
+    (with `base_store`: a transfer, its clone and value warm-up included)."""
     from skill_builder.training import train_run
 
     with tempfile.TemporaryDirectory(prefix="sb-bench-") as tmp, _LearnTimer() as timer:
-        spec = _bench_spec(task, steps, seed, Path(tmp))
+        spec = _bench_spec(task, steps, seed, Path(tmp), base_store)
         start, t0 = time.time(), time.perf_counter()
         record = train_run(spec, tracker=None)
         wall = time.perf_counter() - t0
         end = time.time()
+    warm = (record.warmup or {}) if base_store is not None else {}
+    extra = {
+        "warmup_steps": record.warmup_steps,
+        "warmup_s": warm.get("seconds"),
+        "warmup_fit_s": warm.get("fit_seconds"),
+        "warmup_epochs": warm.get("epochs"),
+    }
     return {
+        **({k: v for k, v in extra.items() if v is not None} if base_store is not None else {}),
         "env_steps": record.env_steps,
         "wall_s": wall,
         "steps_per_s": record.env_steps / wall,
         "learn_s": timer.seconds,
-        "learn_steps_per_s": record.env_steps / timer.seconds,
+        "learn_steps_per_s": record.env_steps / timer.seconds if timer.seconds > 0 else None,
         "setup_s": wall - timer.seconds,
         "record_wall_time": record.wall_time,
         "outcome": record.outcome,
@@ -231,7 +254,17 @@ def _measure_sb3(task: str, steps: int, seed: int) -> dict[str, Any]:
     }
 
 
-def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool) -> None:
+def _make_base(steps: int, store: Path) -> dict[str, Any]:
+    """Train the transfers' base skill (a short scratch run of BASE_TASK) into `store`."""
+    from skill_builder.training import train_run
+
+    spec = _bench_spec(BASE_TASK, steps, 0, store)
+    t0 = time.perf_counter()
+    record = train_run(spec, tracker=None)
+    return {"env_steps": record.env_steps, "wall_s": time.perf_counter() - t0, "skill": record.skill}
+
+
+def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool, store: Path | None = None) -> None:
     """One measurement in this process; prints `BENCH_RESULT {json}` as its last stdout line."""
     _preimport()
     if wait_go:  # barrier: the parent starts both jobs of a pair only once both have imported
@@ -243,6 +276,12 @@ def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool) -> No
         result = _measure_train(task, steps, seed)
     elif kind == "sb3":
         result = _measure_sb3(task, steps, seed)
+    elif kind == "transfer":
+        assert store is not None, "a transfer measurement needs --store (the base skill's store)"
+        result = _measure_train(task, steps, seed, base_store=store)
+    elif kind == "base":
+        assert store is not None
+        result = _make_base(steps, store)
     else:
         raise SystemExit(f"unknown worker kind '{kind}'; allowed: {', '.join(KINDS)}")
     import torch as th
@@ -262,8 +301,11 @@ def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool) -> No
 # --------------------------------------------------------------------------- parent side (orchestration)
 
 
-def _worker_cmd(kind: str, task: str, steps: int, seed: int, wait_go: bool = False) -> list[str]:
+def _worker_cmd(
+    kind: str, task: str, steps: int, seed: int, wait_go: bool = False, store: Path | None = None
+) -> list[str]:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, task, str(steps), "--seed", str(seed)]
+    cmd += ["--store", str(store)] if store is not None else []
     return [*cmd, "--wait-go"] if wait_go else cmd
 
 
@@ -275,9 +317,10 @@ def _parse_result(stdout: str, stderr: str, returncode: int, what: str) -> dict[
     raise RuntimeError(f"{what} failed (exit code {returncode}) without a result:\n{tail}")
 
 
-def measure(kind: str, task: str, steps: int, seed: int = 0) -> dict[str, Any]:
+def measure(kind: str, task: str, steps: int, seed: int = 0, store: Path | None = None) -> dict[str, Any]:
     """Run one measurement in a fresh subprocess and return its result."""
-    done = subprocess.run(_worker_cmd(kind, task, steps, seed), capture_output=True, text=True, cwd=PROJECT_ROOT)
+    cmd = _worker_cmd(kind, task, steps, seed, store=store)
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
     return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task}")
 
 
@@ -351,6 +394,39 @@ def ratios(task_results: dict[str, Any]) -> dict[str, dict[str, Any]]:
             )
         out[name] = entry
     return out
+
+
+def transfer_summary(task_results: dict[str, Any]) -> dict[str, Any]:
+    """A transfer's wall time against the scratch run of the same env steps, and its warm-up's share."""
+    tr, scratch = task_results["transfer"], task_results["train"]
+    return {
+        "env_steps": tr["env_steps"],
+        "transfer_wall_s": tr["wall_s"],
+        "scratch_wall_s": scratch["wall_s"],
+        "ratio": tr["wall_s"] / scratch["wall_s"] * scratch["env_steps"] / tr["env_steps"],
+        "warmup_steps": tr.get("warmup_steps"),
+        "warmup_s": tr.get("warmup_s"),
+        "warmup_fit_s": tr.get("warmup_fit_s"),
+        "warmup_epochs": tr.get("warmup_epochs"),
+    }
+
+
+def print_transfer(transfer: dict[str, dict[str, Any]]) -> None:
+    """One line per task: transfer wall / scratch wall of the same env steps, and the warm-up."""
+    head = f"{'task':<16} {'env steps':>9} {'transfer s':>10} {'scratch s':>9} {'ratio':>6}"
+    head += f" {'warm-up s':>9} {'of it fit s':>11}"
+    print("\n" + head + "\n" + "-" * len(head))
+    for task, t in transfer.items():
+        warm = f"{t['warmup_s']:9.2f}" if t.get("warmup_s") is not None else f"{'-':>9}"
+        fit = f"{t['warmup_fit_s']:11.2f}" if t.get("warmup_fit_s") is not None else f"{'-':>11}"
+        print(
+            f"{task:<16} {t['env_steps']:>9,} {t['transfer_wall_s']:10.1f} {t['scratch_wall_s']:9.1f}"
+            f" {t['ratio']:6.2f} {warm} {fit}"
+        )
+    print(
+        f"transfer: clone of a {BASE_TASK} skill, value warm-up (its env steps counted), fine-tuning to the same"
+        " env steps as the scratch run; ratio: wall per env step, transfer / scratch."
+    )
 
 
 def _cpu_model() -> str | None:
@@ -434,7 +510,7 @@ def print_table(results: dict[str, dict[str, Any]], rat: dict[str, dict[str, Any
 
 def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bool) -> dict[str, Any]:
     """All measurements, one after another (except the parallel pair), then the table and the JSON."""
-    from skill_builder.config import PPOConfig
+    from skill_builder.config import PPOConfig, TransferConfig
 
     load_start = os.getloadavg()
     ncpu = os.cpu_count() or 1
@@ -443,6 +519,12 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
     plan = [(task, kind) for task in tasks for kind in (*KINDS, "sweep")]
     results: dict[str, dict[str, Any]] = {task: {} for task in tasks}
     t_bench = time.perf_counter()
+    base_dir = Path(tempfile.mkdtemp(prefix="sb-bench-base-"))
+    # a transfer needs some fine-tuning past its warm-up (only --quick runs fewer steps than that)
+    transfer_steps = max(steps, 2 * TransferConfig().warmup_steps)
+    print(f"[setup] base skill: {BASE_TASK}, {BASE_STEPS:,} env steps (not timed) ...", end=" ", flush=True)
+    base = measure("base", BASE_TASK, BASE_STEPS, store=base_dir)
+    print(f"{base['wall_s']:.1f} s", flush=True)
     for i, (task, kind) in enumerate(plan, 1):
         print(f"[{i}/{len(plan)}] {task} {kind} ...", end=" ", flush=True)
         if kind == "sweep":
@@ -451,12 +533,16 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
             rates = " + ".join(f"{j['steps_per_s']:.0f}" for j in jobs)
             print(f"{rates} steps/s = {sw['speedup']:.2f}x solo", flush=True)
         else:
-            r = measure(kind, task, raw_steps if kind.startswith("raw") else steps)
+            store = base_dir if kind == "transfer" else None
+            n = raw_steps if kind.startswith("raw") else transfer_steps if kind == "transfer" else steps
+            r = measure(kind, task, n, store=store)
             results[task][kind] = r
             print(f"{r['steps_per_s']:.0f} steps/s ({r['wall_s']:.1f} s, {r['maxrss_mib']:.0f} MiB)", flush=True)
         if kind == "train" and results[task]["train"].get("outcome") != "budget":
             print(f"  note: train_run ended with outcome {results[task]['train']['outcome']!r}, not 'budget'")
+    shutil.rmtree(base_dir, ignore_errors=True)
     rat = {task: ratios(res) for task, res in results.items()}
+    transfer = {task: transfer_summary(res) for task, res in results.items()}
     report = {
         "schema": 1,
         "machine": machine_info(),
@@ -472,9 +558,11 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
         "bench_wall_s": time.perf_counter() - t_bench,
         "results": results,
         "ratios": rat,
+        "transfer": transfer,
         "all_met": {name: all(tr[name]["met"] for tr in rat.values()) for name, *_ in TARGETS},
     }
     print_table(results, rat)
+    print_transfer(transfer)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2) + "\n")
     copy = out.with_name(f"{out.stem}-{datetime.now().strftime('%Y%m%d-%H%M%S')}{out.suffix}")
@@ -488,9 +576,11 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
 # (category, function names, path suffix): the outermost matching frame takes the time of its whole subtree.
 PROFILE_RULES = (
     ("PPO update (PPO.train)", {"train"}, "stable_baselines3/ppo/ppo.py"),
+    ("PPO update (PPO.train)", {"train"}, "skill_builder/ppo.py"),
     ("env stepping (VecEnv step/reset)", {"step", "reset"}, "stable_baselines3/common/vec_env/base_vec_env.py"),
     ("env stepping (VecEnv step/reset)", {"reset"}, "stable_baselines3/common/vec_env/vec_normalize.py"),
     ("policy forward", {"forward", "predict_values", "predict", "_predict"}, "stable_baselines3/common/policies.py"),
+    ("policy forward", {"_forward"}, "skill_builder/ppo.py"),
     ("callbacks", {"on_step", "on_rollout_start", "on_rollout_end"}, "stable_baselines3/common/callbacks.py"),
     ("rollout buffer", {"add", "compute_returns_and_advantage", "reset"}, "stable_baselines3/common/buffers.py"),
     ("other, inside learn", {"learn"}, "stable_baselines3/common/on_policy_algorithm.py"),
@@ -600,10 +690,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--store", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         kind, task, n = args.worker
-        run_worker(kind, task, int(n), args.seed, args.wait_go)
+        run_worker(kind, task, int(n), args.seed, args.wait_go, args.store)
         return
     if args.profile:
         run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS))

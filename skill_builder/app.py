@@ -126,32 +126,75 @@ def mode_transfer(cfg: DictConfig) -> None:
 
 
 def mode_matrix(cfg: DictConfig) -> None:
-    """Aggregate every record of the store into the C and A matrices."""
-    from .costs import cost_matrix, load_records, ratio_matrix, write_matrix
+    """Aggregate every record of the store into the per-pair table and the C, A and expected-cost matrices."""
+    from omegaconf import OmegaConf
+
+    from .costs import (
+        cap_savings,
+        cost_matrix,
+        edge_costs,
+        load_records,
+        pair_table,
+        probability_matrix,
+        ratio_matrix,
+        write_matrix,
+        write_pairs,
+    )
 
     store = Path(cfg.store)
     records, problems = load_records(store)
     if not records:
         raise UserError(f"no run records in {store}/runs; run mode=train and mode=transfer first")
     tasks = list(cfg.task_set.tasks)
-    costs, counts = cost_matrix(records, tasks)
+    threshold = float(cfg.budget.threshold)
+    costs, counts = cost_matrix(records, tasks, threshold)
     ratios = ratio_matrix(costs)
+    pairs = pair_table(records, tasks, threshold)
+    expected = edge_costs(records, tasks, "expected", threshold)
     out = store / "matrix"
-    for name, frame in (("costs", costs), ("ratios", ratios), ("counts", counts)):
+    frames = (("costs", costs), ("ratios", ratios), ("counts", counts), ("expected", expected))
+    for name, frame in frames:
         write_matrix(frame, out / f"{name}.csv")
         write_matrix(frame, output_dir() / f"{name}.csv")
-    print(f"C[base -> target] (env steps to {cfg.budget.threshold:g} success; empty = failed):")
+    write_pairs(pairs, out / "pairs.csv")
+    write_pairs(pairs, output_dir() / "pairs.csv")
+    print(f"C[base -> target] (mean env steps to {threshold:g} success over the successes; empty = never reached):")
     print(costs.to_string(float_format=lambda v: f"{v:,.0f}", na_rep="-"))
     print("\nA = C / C[scratch -> target]:")
     print(ratios.to_string(float_format=lambda v: f"{v:.2f}", na_rep="-"))
+    print("\nsuccess probability p (attempts that reached the threshold; counts.csv: reached/ran):")
+    print(probability_matrix(pairs, tasks).to_string(float_format=lambda v: f"{v:.2f}", na_rep="-"))
+    print(
+        "\nexpected cost p*C_success + (1-p)*(C_failure + C_scratch) (scratch: censored mean; "
+        "the planner's weights with curriculum.cost_model=expected; empty = never run):"
+    )
+    print(expected.to_string(float_format=lambda v: f"{v:,.0f}", na_rep="-"))
+    factor = OmegaConf.select(cfg, "transfer.cap_factor", default=None)
+    if factor is not None and any(r.base != SCRATCH for r in records):
+        c = cap_savings(records, float(factor), threshold)
+        print(
+            f"\ncap at transfer.cap_factor={c['factor']:g} x the scratch cost: {c['over_cap']} of "
+            f"{c['transfers']} transfers ran past it (it saves or would save {c['saved']:,.0f} of "
+            f"{c['env_steps']:,.0f} transfer env steps); {c['already_capped']} were capped when run"
+        )
     if problems:
         print(f"\nskipped {len(problems)} unreadable record(s): " + "; ".join(str(p) for p, _ in problems))
-    print(f"\nwrote {out}/costs.csv, ratios.csv, counts.csv ({len(records)} records)")
+    print(f"\nwrote {out}/costs.csv, ratios.csv, counts.csv, expected.csv, pairs.csv ({len(records)} records)")
+
+
+def planning_weights(cfg: DictConfig, records: list[Any], tasks: list[str]) -> Any:
+    """The planner's weight matrix from run records under `curriculum.cost_model`."""
+    from .costs import edge_costs
+
+    return edge_costs(
+        records, tasks, cfg.curriculum.cost_model, float(cfg.budget.threshold), float(cfg.budget.max_steps)
+    )
 
 
 def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
-    """The cost matrix from matrix=PATH, else from the store (running what is missing)."""
-    from .costs import read_matrix
+    """The weight matrix from matrix=PATH (used as it is), else from the store's records under
+    `curriculum.cost_model` (running what is missing first)."""
+    from .costs import load_records, read_matrix
     from .runs import ensure_matrix
 
     if cfg.matrix:
@@ -166,17 +209,19 @@ def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
         "group": cfg.logger.group or sweep_group(),
         "config": to_container(cfg),
     }
-    costs = ensure_matrix(settings, list(cfg.matrix_seeds), needs_transfers, tracking, jobs=int(cfg.jobs))
-    return censor_scratch(costs, settings.budget.max_steps)
+    ensure_matrix(settings, list(cfg.matrix_seeds), needs_transfers, tracking, jobs=int(cfg.jobs))
+    records, _ = load_records(settings.store)
+    return censor_scratch(planning_weights(cfg, records, list(settings.tasks)), settings.budget.max_steps)
 
 
 def censor_scratch(costs: Any, max_steps: int) -> Any:
-    """A task whose scratch runs never reached the threshold costs at least the budget: use
-    the budget there so it can still be planned (a censored cost, logged as a warning)."""
+    """A scratch cell still empty (a matrix CSV, or no scratch record) costs at least the budget:
+    use the budget there so the task can still be planned (logged as a warning). Weights from
+    records are already censored (see costs.edge_costs)."""
     unreached = [t for t in costs.columns if costs.loc[SCRATCH, t] != costs.loc[SCRATCH, t]]
     if unreached:
         log.warning(
-            "scratch runs of %s never reached the threshold: planning with cost = budget (%d)",
+            "no scratch cost for %s: planning with cost = budget (%d)",
             ", ".join(unreached),
             max_steps,
         )
@@ -196,23 +241,34 @@ def mode_plan(cfg: DictConfig) -> None:
         from .costs import read_matrix
 
         costs = censor_scratch(read_matrix(Path(cfg.matrix), tasks), cfg.budget.max_steps)
+        model = "matrix file"
     else:
-        from .costs import cost_matrix
-
         records, _ = load_records(Path(cfg.store))
         if not records:
             raise UserError(f"mode=plan needs matrix=PATH.csv or run records in {cfg.store}/runs")
-        costs = censor_scratch(cost_matrix(records, tasks)[0], cfg.budget.max_steps)
+        costs = censor_scratch(planning_weights(cfg, records, tasks), cfg.budget.max_steps)
+        model = f"cost model {cfg.curriculum.cost_model}"
     seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     curriculum = plan(costs, cfg.curriculum.rule, seed=seed, tasks=tasks)
     path = output_dir() / "curriculum.json"
-    write_json(path, {"kind": "curriculum", **curriculum.to_dict(), "matrix": cfg.matrix})
+    write_json(
+        path,
+        {
+            "kind": "curriculum",
+            **curriculum.to_dict(),
+            "matrix": cfg.matrix,
+            "cost_model": None if cfg.matrix else cfg.curriculum.cost_model,
+        },
+    )
     from .figures import plot_trees
 
     picture = plot_trees({cfg.curriculum.rule: curriculum}, output_dir() / "curriculum.png")
     print(curriculum.render())
+    unmeasured = (
+        f" ({curriculum.unmeasured} unmeasured edge(s) counted at their scratch cost)" if curriculum.unmeasured else ""
+    )
     print(
-        f"\n{cfg.curriculum.rule}: predicted total {curriculum.predicted_cost:,.0f} env steps; "
+        f"\n{cfg.curriculum.rule} ({model}): predicted total {curriculum.predicted_cost:,.0f} env steps{unmeasured}; "
         f"wrote {path} and {picture}"
     )
 

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from .rejection import RejectionRule
+
 log = logging.getLogger(__name__)
 
 
@@ -117,46 +119,47 @@ class StopTrainingOnSuccessRate(BaseCallback):
 
 
 class RejectIfBehindScratch(BaseCallback):
-    """Reject a transfer whose mean return falls below the target's from-scratch curve
-    taken `offset` env steps earlier (interpolated; held constant past its ends)."""
+    """Stop a transfer when its rejection rule (see rejection.py) says so; checked each time
+    episodes end, on the mean return over the success window."""
 
-    def __init__(
-        self,
-        curve: RecordLearningCurve,
-        scratch_steps: Sequence[float],
-        scratch_returns: Sequence[float],
-        offset: int,
-    ):
+    def __init__(self, curve: RecordLearningCurve, rule: RejectionRule):
         super().__init__()
-        order = np.argsort(np.asarray(scratch_steps, dtype=float))
-        self.scratch_steps = np.asarray(scratch_steps, dtype=float)[order]
-        self.scratch_returns = np.asarray(scratch_returns, dtype=float)[order]
-        self.curve = curve
-        self.offset = int(offset)
-        self.rejected_at: int | None = None
-        self.reference: float | None = None
-
-    def reference_return(self, step: int) -> float:
-        """The scratch curve's mean return at `step - offset`."""
-        return float(np.interp(step - self.offset, self.scratch_steps, self.scratch_returns))
+        self.curve, self.rule = curve, rule
 
     def _on_step(self) -> bool:
-        if not self.curve.new_row or len(self.scratch_steps) == 0:
+        if not self.curve.new_row:
             return True
-        step = int(self.num_timesteps)
-        if step < self.offset:
-            return True
-        ref = self.reference_return(step)
-        if self.curve.mean_return < ref:
-            self.rejected_at, self.reference = step, ref
+        if self.rule.check(int(self.num_timesteps), self.curve.mean_return, self.curve.window_full):
+            last = self.rule.last
             log.info(
-                "rejected at %d steps: mean return %.1f < scratch %.1f at %d",
-                step,
-                self.curve.mean_return,
-                ref,
-                step - self.offset,
+                "rejected at %d steps: mean return %.1f < (1 - %.2f) x scratch %.1f at %d, %d checks in a row",
+                self.rule.rejected_at,
+                last["value"],
+                self.rule.margin,
+                last["reference"],
+                last["reference_step"],
+                self.rule.below,
             )
             return False
+        return True
+
+
+class SaveSnapshots(BaseCallback):
+    """Hand the model to `save(threshold, model)` the first time the curve reaches each of its
+    thresholds, so later runs can start from the skill as it was at that threshold."""
+
+    def __init__(self, curve: RecordLearningCurve, save: Any, skip: set[str] | None = None):
+        super().__init__()
+        self.curve, self.save = curve, save
+        self.done = set(skip or ())
+
+    def _on_step(self) -> bool:
+        if self.curve.new_row:
+            for threshold, step in self.curve.reached.items():
+                key = f"{threshold:g}"
+                if step is not None and key not in self.done:
+                    self.done.add(key)
+                    self.save(threshold, self.model)
         return True
 
 
@@ -230,3 +233,65 @@ class LogToTracker(BaseCallback):
                 step=row["env_steps"],
             )
         return True
+
+
+class LogPPODiagnostics(BaseCallback):
+    """Send PPO's diagnostics of every update to the tracker, against env steps: policy and
+    value loss, entropy, approx KL, clip fraction, explained variance, mean log-std, learning
+    rate, and env steps per second (the whole loop's, since the previous update).
+
+    Reads `model.last_update` (skill_builder.ppo.LeanPPO); for plain SB3 PPO, what its train()
+    recorded in the logger.
+    """
+
+    def __init__(self, tracker: Any, prefix: str = "ppo/"):
+        super().__init__()
+        self.tracker, self.prefix = tracker, prefix
+        self.logged = 0  # updates sent so far
+        self._last_updates = 0
+        self._clock = (time.perf_counter(), 0)
+
+    def _on_training_start(self) -> None:
+        self._last_updates = int(self.model._n_updates)
+        self._clock = (time.perf_counter(), int(self.num_timesteps))
+
+    def _on_rollout_start(self) -> None:
+        self._send()
+
+    def _on_training_end(self) -> None:
+        self._send()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _send(self) -> None:
+        if int(self.model._n_updates) == self._last_updates:  # no update since the last call
+            return
+        self._last_updates = int(self.model._n_updates)
+        stats = dict(getattr(self.model, "last_update", None) or _sb3_update(self.model))
+        steps = int(stats.pop("env_steps", self.num_timesteps))
+        now = time.perf_counter()
+        t0, s0 = self._clock
+        stats["env_steps_per_second"] = (steps - s0) / max(now - t0, 1e-9)
+        self._clock = (now, steps)
+        self.tracker.log({self.prefix + k: v for k, v in stats.items()}, step=steps)
+        self.logged += 1
+
+
+def _sb3_update(model: Any) -> dict[str, float]:
+    """The diagnostics plain SB3 PPO's train() left in its logger."""
+    logged = model.logger.name_to_value
+    stats = {
+        "policy_loss": logged.get("train/policy_gradient_loss"),
+        "value_loss": logged.get("train/value_loss"),
+        "entropy": -logged["train/entropy_loss"] if "train/entropy_loss" in logged else None,
+        "approx_kl": logged.get("train/approx_kl"),
+        "clip_fraction": logged.get("train/clip_fraction"),
+        "explained_variance": logged.get("train/explained_variance"),
+        "learning_rate": logged.get("train/learning_rate"),
+        "std": logged.get("train/std"),
+    }
+    log_std = getattr(model.policy, "log_std", None)
+    if log_std is not None:
+        stats["log_std_mean"] = float(log_std.detach().mean())
+    return {k: float(v) for k, v in stats.items() if v is not None}

@@ -13,9 +13,13 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
+from .curriculum import RULES as RULES  # defined once, with the planner
+
+OBS_NORM = ("copy", "preserve", "retarget")  # the normaliser at the clone (see cloning.py)
+OBS_NORM_UPDATE = ("continue", "freeze", "restart")  # how it moves during fine-tuning
+
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 MODES = ("train", "transfer", "matrix", "plan", "continual", "report")
-RULES = ("optimal", "pessimal", "random", "scratch")
 
 
 @dataclass
@@ -74,12 +78,30 @@ class TransferConfig:
     value_init: str = "fresh"  # fresh | base
     rejection: bool = True
     base_seed: int | None = None  # seed of the base skill to clone; null = the run's seed
+    # The observation normaliser at the clone: copy | preserve | retarget (see README, Transfer).
+    obs_norm: str = "preserve"
+    obs_norm_tol: float = 1e-6  # a feature whose data std on the base is below this is "near-constant"
+    # How the normaliser moves during fine-tuning: continue | freeze | restart.
+    obs_norm_update: str = "continue"
+    obs_norm_restart_count: int = 4000  # with `restart`: the base statistics weigh as this many steps
+    learning_rate: float | None = None  # a transfer's own PPO learning rate; null = ppo.learning_rate
+    # Rejection: below (1 - margin) x the scratch reference for `patience` consecutive checks.
+    rejection_margin: float = 0.1
+    rejection_patience: int = 3
+    allow_failed_base: bool = False  # clone a base skill that never reached the threshold
+    cap: str = "none"  # none | scratch: stop a transfer once it spent cap_factor x the target's scratch cost
+    cap_factor: float = 1.0
+    # Share of the warm-up batch's episodes held out of the critic fit, for its early stopping
+    # and the held-out explained variance in the record (split by episode, never by step).
+    warmup_holdout: float = 0.25
 
 
 @dataclass
 class CurriculumConfig:
     rule: str = "optimal"
-    seed: int | None = None  # for `random`; null = the run's seed
+    seed: int | None = None  # for `random` and `random_informed`; null = the run's seed
+    # Edge weights: expected (failures priced, several seeds per edge) | paper (mean over successes).
+    cost_model: str = "expected"
 
 
 @dataclass

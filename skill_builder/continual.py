@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import shutil
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from .curriculum import Curriculum, plan
 from .errors import UserError
 from .io import read_json, write_json
 from .records import RunRecord, read_curve, read_record, run_dir, write_record
-from .runs import Settings, scratch_curve
+from .runs import Settings, cap_steps, random_return, scratch_curve, threshold_skill
 from .skills import Skill, SkillLibrary
 from .tasks import SCRATCH
 from .training import train_run
@@ -70,9 +71,8 @@ def _attempt(
         reused = _reuse_scratch_run(settings, target, seed, out, library)
         if reused is not None:
             return reused, out
-    reference = None
-    if base != SCRATCH and settings.transfer.rejection:
-        reference = scratch_curve(settings, target)
+    transfer = base != SCRATCH
+    reference = scratch_curve(settings, target) if transfer and settings.transfer.rejection else None
     spec = settings.spec(
         target,
         seed,
@@ -81,23 +81,29 @@ def _attempt(
         base=base,
         base_skill=skills.get(base),
         base_library=library,
-        scratch_curve=reference,
+        base_seed=seed if transfer else None,
+        scratch_reference=reference,
+        random_return=random_return(settings, target) if transfer else None,
+        cap_steps=cap_steps(settings, target) if transfer else None,
         # a scratch run that ran out of budget still yields the skill later tasks build on
-        save_skill="always" if base == SCRATCH else "success",
+        save_skill="success" if transfer else "always",
     )
+    spec.budget = replace(spec.budget, stop_at=None)  # a continual learner stops at the threshold
     return train_run(spec, tracker), out
 
 
 def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, library: SkillLibrary) -> RunRecord | None:
     """A scratch attempt is the store's scratch run of the same task, seed and settings: runs
-    are deterministic, so when that run is recorded its record, curve and skill are copied in
-    (its env steps still count toward the continual total) instead of training it again."""
+    are deterministic, so when that run is recorded it is copied in instead of trained again.
+    A run that went on past the threshold (`budget.stop_at`) is cut at the threshold: its
+    skill snapshot there, its curve up to there, and its steps to there are what counts."""
     source = run_dir(settings.store, SCRATCH, task, seed)
     if not (source / "record.json").exists():
         return None
     try:
         record = read_record(source)
-        skill = settings.library.get(record.skill) if record.skill else None
+        skill_id = threshold_skill(record, settings.budget.threshold) or record.skill
+        skill = settings.library.get(skill_id) if skill_id else None
     except UserError as ex:
         log.warning("not reusing %s: %s", source, ex)
         return None
@@ -110,7 +116,12 @@ def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, libr
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.copytree(skill.path, tmp)
         tmp.rename(copied)
-    write_record(out, record, read_curve(source))
+    curve = read_curve(source)
+    if record.cost is not None and record.env_steps > record.cost:
+        curve = curve[curve["env_steps"] <= record.cost]
+        cut = {t: s for t, s in record.threshold_steps.items() if s is not None and s <= record.cost}
+        record = replace(record, env_steps=int(record.cost), skill=skill.id, threshold_steps=cut)
+    write_record(out, record, curve)
     log.info("scratch attempt %s: reusing the identical run %s", out.name, source)
     return record
 
@@ -191,6 +202,10 @@ def run_continual(
             reached[target] = record.outcome == "success"
             if record.skill is not None:
                 skills[target] = library.get(record.skill)
+            if not reached[target] and not settings.transfer.allow_failed_base:
+                # a skill that never reached the threshold is no base for the others
+                removed.update((target, t) for t in tasks if t != target and t not in learned)
+                current = plan(costs, rule, seed=plan_seed, tasks=tasks, learned=dict(learned), removed=set(removed))
             continue
         removed.add((base, target))
         log.info("%s -> %s %s: removing the edge and re-planning", base, target, record.outcome)

@@ -1,11 +1,14 @@
 """Curricula: which base each task is learned from, planned from a transfer-cost matrix.
 
 A curriculum is a tree rooted at `scratch`: every task has one parent (its base), and
-the cost of the tree is the sum of C[parent -> task]. `optimal` / `pessimal` are the
-minimum / maximum spanning arborescences (Edmonds) of the directed cost graph; `random`
-and `scratch` are the baselines. `plan` also re-plans mid-run (Algorithm 2 of Zentner
-et al. 2021): already learned tasks stay fixed and serve as bases, rejected edges are
-excluded. Plain data only: no SB3, no MuJoCo.
+the cost of the tree is the sum of the edge weights W[parent -> task] (costs.edge_costs
+builds W under a cost model). `optimal` / `pessimal` are the minimum / maximum spanning
+arborescences (Edmonds) of the directed weight graph; the baselines are `scratch`,
+`random` (the paper's: a uniformly random base among scratch and the tasks learned before,
+blind to the matrix) and `random_informed` (the same, but only among edges the matrix has a
+weight for). `plan` also re-plans mid-run (Algorithm 2 of Zentner et al. 2021): already
+learned tasks stay fixed and serve as bases, rejected edges are excluded. Plain data only:
+no SB3, no MuJoCo.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ import pandas as pd
 from .errors import UserError
 from .tasks import SCRATCH
 
-RULES = ("optimal", "pessimal", "random", "scratch")
+# The one list of rules (config validation, the report and the figures import it from here).
+RULES = ("optimal", "pessimal", "random", "random_informed", "scratch")
 
 _Usable = Callable[[str, str], bool]  # (base, target) -> may this edge be chosen?
 
@@ -32,7 +36,9 @@ _Usable = Callable[[str, str], bool]  # (base, target) -> may this edge be chose
 @dataclass
 class Curriculum:
     """A planned curriculum. `learned` lists the tasks that were fixed when planning
-    (already learned); their edges are in `edges` but not in `predicted_cost`."""
+    (already learned); their edges are in `edges` but not in `predicted_cost`. `unmeasured`
+    counts the chosen edges the matrix has no weight for (possible only for `random`): their
+    cost stays NaN in `edges` and counts as the target's scratch edge in `predicted_cost`."""
 
     rule: str
     parent: dict[str, str]
@@ -40,6 +46,7 @@ class Curriculum:
     edges: list[tuple[str, str, float]]
     predicted_cost: float
     learned: list[str] = field(default_factory=list)
+    unmeasured: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (a NaN edge cost, possible only for a learned task, becomes None)."""
@@ -50,6 +57,7 @@ class Curriculum:
             "edges": [{"base": b, "target": t, "cost": _json_float(c)} for b, t, c in self.edges],
             "predicted_cost": float(self.predicted_cost),
             "learned": list(self.learned),
+            "unmeasured": int(self.unmeasured),
         }
 
     @classmethod
@@ -66,6 +74,7 @@ class Curriculum:
                 ],
                 predicted_cost=float(d["predicted_cost"]),
                 learned=[str(t) for t in d.get("learned", [])],
+                unmeasured=int(d.get("unmeasured", 0)),
             )
         except KeyError as ex:
             raise UserError(f"curriculum data is missing the key {ex}") from None
@@ -161,13 +170,15 @@ def plan(
     learned: dict[str, str] | None = None,
     removed: Iterable[tuple[str, str]] = frozenset(),
 ) -> Curriculum:
-    """Plan a curriculum over the matrix's tasks with `rule` (one of RULES).
+    """Plan a curriculum over the matrix's tasks with `rule` (one of RULES) on the weight
+    matrix `costs` (NaN = no edge).
 
     `learned` maps tasks already learned to the base actually used, in learning order;
     they stay fixed (listed first in `order`), may be bases for the other tasks, and
     their edges are not counted: `predicted_cost` is the summed cost of the edges into
     the tasks still to learn. `removed` edges (rejected transfers) are never chosen;
-    scratch edges cannot be removed. `seed` drives the `random` rule only.
+    scratch edges cannot be removed. `seed` drives the random rules only. `random` may pick
+    an edge without a weight: it counts at the target's scratch weight (see Curriculum).
     """
     if rule not in RULES:
         raise UserError(f"unknown curriculum rule '{rule}'; allowed: {', '.join(RULES)}")
@@ -196,9 +207,14 @@ def plan(
             base != target and base in C.index and not math.isnan(C.at[base, target]) and (base, target) not in removed
         )
 
+    def tried(base: str, target: str) -> bool:  # the blind rule knows only the failed attempts
+        return base != target and (base, target) not in removed
+
     if rule == "scratch":
         chosen = {t: SCRATCH for t in todo}
     elif rule == "random":
+        chosen = _random_parents(todo, list(learned), tried, seed)
+    elif rule == "random_informed":
         chosen = _random_parents(todo, list(learned), usable, seed)
     else:
         chosen = _arborescence(C, todo, list(learned), usable, maximum=rule == "pessimal")
@@ -206,8 +222,10 @@ def plan(
     parent = {**learned, **chosen}
     order = list(learned) + [t for t in _bfs(parent, all_tasks) if t not in learned]
     edges = [(parent[t], t, _cost(C, parent[t], t)) for t in order]
-    predicted = float(sum(c for _, t, c in edges if t not in learned))
-    return Curriculum(rule, {t: parent[t] for t in order}, order, edges, predicted, list(learned))
+    priced = [(c, C.at[SCRATCH, t]) for _, t, c in edges if t not in learned]
+    predicted = float(sum(s if math.isnan(c) else c for c, s in priced))
+    unmeasured = sum(math.isnan(c) for c, _ in priced)
+    return Curriculum(rule, {t: parent[t] for t in order}, order, edges, predicted, list(learned), unmeasured)
 
 
 def _cost(C: pd.DataFrame, base: str, target: str) -> float:

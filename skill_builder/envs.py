@@ -38,8 +38,9 @@ class MetaWorldTask(gym.Env):
         self._goal_index = goal_index
         self._env = benchmark.train_classes[task]()
         self._env.set_task(self._goals[goal_index or 0])
-        self._env.seed(int(seed))  # Meta-World ignores reset(seed=...)
-        self._rng = np.random.default_rng(seed)
+        self._seed = int(seed)
+        self._env.seed(self._seed)  # Meta-World ignores reset(seed=...)
+        self._rng = np.random.default_rng(self._seed)
         self.observation_space = gym.spaces.Box(
             -np.inf, np.inf, shape=self._env.observation_space.shape, dtype=np.float32
         )
@@ -48,13 +49,18 @@ class MetaWorldTask(gym.Env):
         self._steps = 0
         self._succeeded = False
         self.goal = 0
+        self.episode_successes: list[bool] = []  # one entry per finished episode
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
-            self._env.seed(int(seed))
+            # SB3 reseeds every vectorised env with `model seed + env index` (set_random_seed), so
+            # env i of seed s would replay env i-1 of seed s+1; mixing in the env's own
+            # construction seed keeps every (seed, env index) stream independent.
+            mixed = np.random.SeedSequence([self._seed, int(seed)])
+            self._rng = np.random.default_rng(mixed)
+            self._env.seed(int(mixed.generate_state(1)[0] % (2**31)))
         if self._goal_index is None:
             self.goal = int(self._rng.integers(len(self._goals)))
         else:
@@ -72,6 +78,7 @@ class MetaWorldTask(gym.Env):
         truncated = self._steps >= EPISODE_LENGTH
         if truncated:
             info["is_success"] = self._succeeded
+            self.episode_successes.append(self._succeeded)
         return obs.astype(np.float32), float(reward), False, truncated, info
 
     def close(self) -> None:

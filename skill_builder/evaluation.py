@@ -30,3 +30,21 @@ def success_rate(
         outcomes.extend(float(info["is_success"]) for info, d in zip(infos, dones, strict=True) if d)
     venv.close()
     return float(np.mean(outcomes[:episodes]))
+
+
+def random_policy_return(task: str, episodes: int = 8, seed: int = 0, goal_seed: int = 0) -> float:
+    """Mean episode return of uniformly random actions on `task` (goals resampled): the floor
+    below which a transfer counts as collapsed."""
+    from .envs import EPISODE_LENGTH, MetaWorldTask
+
+    env = MetaWorldTask(task, seed=seed, goal_seed=goal_seed)
+    returns = []
+    for _ in range(episodes):
+        env.reset()
+        total = 0.0
+        for _ in range(EPISODE_LENGTH):
+            _, reward, _, _, _ = env.step(env.action_space.sample())
+            total += reward
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns))

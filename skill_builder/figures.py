@@ -32,7 +32,20 @@ from .tasks import SCRATCH
 log = logging.getLogger(__name__)
 
 DPI = 110
-RULE_COLORS = {"optimal": "#2ca02c", "pessimal": "#d62728", "random": "#1f77b4", "scratch": "#555555"}
+RULE_COLORS = {
+    "optimal": "#2ca02c",
+    "pessimal": "#d62728",
+    "random": "#1f77b4",
+    "random_informed": "#17becf",
+    "scratch": "#555555",
+}
+# The matrix-aware random rule is not the paper's baseline: every figure says so.
+RULE_LABELS = {"random_informed": "random_informed (matrix-aware)"}
+
+
+def rule_label(rule: str) -> str:
+    """A rule's name as figures and tables show it."""
+    return RULE_LABELS.get(rule, rule)
 
 
 def short_name(task: str) -> str:
@@ -107,10 +120,12 @@ def plot_ratio_heatmap(
     path: Path | str,
     title: str = "Transfer cost ratio A = C[base→target] / C[scratch→target]",
     short_labels: bool = True,
+    probabilities: pd.DataFrame | None = None,
 ) -> HeatmapResult:
     """Heatmap of A (rows: bases, scratch first; columns: targets) with each value written in
     its cell. NaN cells (failed transfer, or not run) are black; green is cheaper than scratch,
-    red dearer, on a log scale centred on 1."""
+    red dearer, on a log scale centred on 1. With `probabilities` (the success probability p of
+    each edge, same layout), each measured cell also shows its p (in grey on a black cell)."""
     frame = ratios.astype(float).copy()
     if SCRATCH not in frame.index:
         frame = pd.concat([pd.DataFrame(1.0, index=[SCRATCH], columns=frame.columns), frame])
@@ -143,22 +158,32 @@ def plot_ratio_heatmap(
     ax.set_yticks(np.arange(-0.5, n_r), minor=True)
     ax.grid(which="minor", color="white", linewidth=0.6)
     ax.tick_params(which="minor", length=0)
+    probs = None
+    if probabilities is not None:
+        probs = probabilities.reindex(index=rows, columns=cols).to_numpy(dtype=float)
     for i in range(n_r):
         for j in range(n_c):
             v = data[i, j]
+            p = probs[i, j] if probs is not None else math.nan
             if not np.isfinite(v):
+                if np.isfinite(p):  # below the centre, so the centre of a black cell stays black
+                    ax.text(j, i + 0.25, f"p={p:.2f}", ha="center", va="center", fontsize=5.5, color="0.6")
                 continue
             r, g, b, _ = cmap(norm(shown[i, j]))
             ink = "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white"
             text = f"{v:.2f}" if abs(v) < 10 else f"{v:.1f}"
-            ax.text(j, i, text, ha="center", va="center", fontsize=7, color=ink)
+            lift = 0.12 if np.isfinite(p) else 0.0
+            ax.text(j, i - lift, text, ha="center", va="center", fontsize=7, color=ink)
+            if np.isfinite(p):
+                ax.text(j, i + 0.28, f"p={p:.2f}", ha="center", va="center", fontsize=5.5, color=ink)
     bar = fig.colorbar(image, ax=ax, fraction=0.05, pad=0.02)
     ticks = [t for t in (0.125, 0.25, 0.5, 1, 2, 4, 8, 16) if 1 / span <= t <= span]
     bar.ax.minorticks_off()
     bar.set_ticks(ticks, labels=[f"{t:g}" for t in ticks])
     bar.ax.tick_params(labelsize=7)
     bar.set_label("ratio to scratch (log scale)", fontsize=8)
-    fig.text(0.01, 0.01, "black: transfer failed or not run", fontsize=7, color="0.3")
+    note = "black: transfer failed or not run" + ("; p: success probability" if probs is not None else "")
+    fig.text(0.01, 0.01, note, fontsize=7, color="0.3")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     out = _save(fig, path)
 
@@ -316,7 +341,7 @@ def plot_trees(curricula: Mapping[str, Any], path: Path | str, names: Sequence[s
         ax.set_xlim(-pad, total + pad)
         ax.set_ylim(-depth - 0.5, 0.5)
         ax.axis("off")
-        title = name if name == rule else f"{name} ({rule})"
+        title = rule_label(name) if name == rule else f"{name} ({rule_label(rule)})"
         ax.set_title(f"{title}: predicted {fmt_steps(predicted)} steps", fontsize=9)
     fig.tight_layout()
     fig.canvas.draw()  # places the node boxes, so the arrows are clipped at them when saving
@@ -327,10 +352,20 @@ def plot_trees(curricula: Mapping[str, Any], path: Path | str, names: Sequence[s
 # --------------------------------------------------------------------------- frontier
 
 
+def _band(stats: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds: the frame's 95% interval (lo, hi) if it has one, else mean ± std."""
+    mean = stats["mean"].to_numpy(dtype=float)
+    if {"lo", "hi"} <= set(stats.columns):
+        return stats["lo"].to_numpy(dtype=float), stats["hi"].to_numpy(dtype=float)
+    std = stats["std"].fillna(0).to_numpy(dtype=float)
+    return mean - std, mean + std
+
+
 def plot_frontier(predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFrame | None, path: Path | str) -> Path:
     """Total env steps against the success threshold, one colour per rule: the planner's
-    prediction dashed with mean ± std error bars, the measured continual runs as solid markers
-    with error bars (frames as returned by metrics.frontier_stats; either may be None)."""
+    prediction dashed with a shaded band, the measured continual runs as solid markers with
+    error bars (frames as returned by metrics.frontier_stats; either may be None). Bands and
+    bars are the 95% bootstrap intervals of the mean (mean ± std for frames without lo/hi)."""
     frames = [f for f in (predicted_stats, actual_stats) if f is not None and not f.empty]
     rules: list[str] = []
     for f in frames:
@@ -338,7 +373,7 @@ def plot_frontier(predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFra
     order = [r for r in RULE_COLORS if r in rules] + [r for r in rules if r not in RULE_COLORS]
     thresholds = sorted({float(t) for f in frames for t in f["threshold"]})
     gap = min(np.diff(thresholds)) if len(thresholds) > 1 else 0.05
-    fig = _figure(figsize=(6.4, 4.2))
+    fig = _figure(figsize=(6.4, 5.6))
     ax = fig.subplots()
     for i, rule in enumerate(order):
         color = _rule_color(rule, i)
@@ -346,40 +381,43 @@ def plot_frontier(predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFra
         if predicted_stats is not None and not predicted_stats.empty:
             p = predicted_stats[predicted_stats["rule"] == rule].sort_values("threshold")
             if not p.empty:
-                ax.errorbar(
+                lo, hi = _band(p)
+                ax.fill_between(p["threshold"] + dx, lo, hi, color=color, alpha=0.15, linewidth=0)
+                ax.plot(
                     p["threshold"] + dx,
                     p["mean"],
-                    yerr=p["std"].fillna(0),
                     color=color,
                     linestyle="--",
                     linewidth=1.3,
                     marker=".",
-                    capsize=3,
-                    label=f"{rule} (predicted)",
+                    label=f"{rule_label(rule)} (predicted)",
                 )
         if actual_stats is not None and not actual_stats.empty:
             a = actual_stats[actual_stats["rule"] == rule].sort_values("threshold")
             if not a.empty:
+                lo, hi = _band(a)
+                mean = a["mean"].to_numpy(dtype=float)
                 ax.errorbar(
                     a["threshold"] + dx + gap * 0.025,
-                    a["mean"],
-                    yerr=a["std"].fillna(0),
+                    mean,
+                    yerr=np.vstack([np.clip(mean - lo, 0, None), np.clip(hi - mean, 0, None)]),
                     color=color,
                     linestyle="none",
                     marker="o",
                     markersize=6,
                     capsize=3,
-                    label=f"{rule} (actual)",
+                    label=f"{rule_label(rule)} (actual)",
                 )
     if thresholds:
         ax.set_xticks(thresholds, [f"{t:g}" for t in thresholds])
     _steps_axis(ax, "y")
     ax.set_xlabel("success-rate threshold")
     ax.set_ylabel("total env steps")
-    ax.set_title("Cost of learning every task", fontsize=10)
+    ax.set_title("Cost of learning every task (95% intervals over seeds)", fontsize=10)
     ax.grid(alpha=0.3)
     if order:
-        ax.legend(fontsize=7, ncol=2, loc="upper left")
+        # below the axes: the bands fill the plot
+        ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
     fig.tight_layout()
     out = _save(fig, path)
     return out

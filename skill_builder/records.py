@@ -22,7 +22,7 @@ import pandas as pd
 from .io import read_json, write_atomic, write_json
 
 CURVE_COLUMNS = ["env_steps", "episodes", "success_rate", "mean_return", "window_full", "wall_time"]
-OUTCOMES = ("success", "rejected", "budget")
+OUTCOMES = ("success", "rejected", "capped", "budget")
 
 
 @dataclass
@@ -32,15 +32,24 @@ class RunRecord:
     task: str
     base: str
     seed: int
-    outcome: str  # success | rejected | budget
+    outcome: str  # success | rejected | capped | budget
     cost: int | None  # env steps until the threshold was first reached (warm-up included)
     env_steps: int  # env steps the run used in all (warm-up included)
     threshold: float
     threshold_steps: dict[str, int | None] = field(default_factory=dict)
     final_success_rate: float | None = None
     rejected_at: int | None = None
+    rejection: dict[str, Any] | None = None  # the rule's settings and its last check (transfers)
     warmup_steps: int = 0
     warmup: dict[str, Any] | None = None
+    jumpstart: dict[str, Any] | None = None  # the clone before any policy update (warm-up episodes)
+    inputs: dict[str, Any] | None = None  # how the clone's observation normaliser was set up
+    first_window_return: float | None = None  # mean return of the first full success window
+    random_return: float | None = None  # a uniformly random policy's mean return on the task
+    collapsed: bool | None = None  # first window below the random policy (transfers)
+    cap_steps: int | None = None
+    base_seed: int | None = None
+    snapshots: dict[str, str] = field(default_factory=dict)  # threshold -> skill id when first reached
     wall_time: float = 0.0
     steps_per_second: float = 0.0
     skill: str | None = None

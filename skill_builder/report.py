@@ -1,12 +1,14 @@
 """Every figure and the summary table of a store, rebuilt from its records alone.
 
-Reads ``runs/*/seed*/`` (the matrix runs) and ``continual/*/seed*/summary.json``; writes PNGs,
-CSVs and ``summary.md`` into one folder. No SB3 or MuJoCo is imported.
+Reads ``runs/*/seed<k>/`` (the matrix runs) and ``continual/*/seed<k>/summary.json`` (folders
+moved aside as ``seed<k>.replaced-<time>`` are skipped); writes PNGs, CSVs and ``summary.md``
+into one folder. No SB3 or MuJoCo is imported.
 """
 
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
 from typing import Any
 
@@ -14,23 +16,66 @@ import numpy as np
 import pandas as pd
 
 from . import figures, metrics
-from .continual import load_summaries
-from .costs import cost_matrix, load_records, ratio_matrix, write_matrix
+from .costs import (
+    cap_savings,
+    check_cost_model,
+    cost_matrix,
+    edge_costs,
+    load_records,
+    pair_table,
+    probability_matrix,
+    ratio_matrix,
+    write_matrix,
+    write_pairs,
+)
 from .curriculum import RULES, plan
 from .errors import UserError
-from .io import write_atomic
+from .io import read_json, write_atomic
 from .records import read_curve
 from .tasks import SCRATCH
 
 log = logging.getLogger(__name__)
+_SEED_DIR = re.compile(r"^seed\d+$")
+CAP_FACTORS = (1.0, 2.0)
+
+
+def store_label(store: Path) -> str:
+    """The store as summary.md names it: relative to the project root, else its folder name (a
+    committed report never carries a machine's absolute path)."""
+    from .config import PROJECT_ROOT
+
+    try:
+        return str(Path(store).resolve().relative_to(PROJECT_ROOT))
+    except ValueError:
+        return Path(store).name
+
+
+def load_summaries(store: Path) -> list[dict[str, Any]]:
+    """Every finished continual summary in a store (with its folder as `_dir`)."""
+    out = []
+    for path in sorted(Path(store).glob("continual/*/seed*/summary.json")):
+        if not _SEED_DIR.match(path.parent.name):
+            continue
+        try:
+            summary = read_json(path)
+        except UserError as ex:
+            log.warning("skipped %s: %s", path, ex)
+            continue
+        summary["_dir"] = str(path.parent)
+        out.append(summary)
+    return out
 
 
 def _scratch_curves(store: Path, task: str) -> list[pd.DataFrame]:
-    return [read_curve(p.parent) for p in sorted((store / "runs" / f"{SCRATCH}__{task}").glob("seed*/curve.csv"))]
+    """The curve of every scratch seed of `task`, in seed order."""
+    dirs = [p.parent for p in (store / "runs" / f"{SCRATCH}__{task}").glob("seed*/curve.csv")]
+    dirs = sorted((d for d in dirs if _SEED_DIR.match(d.name)), key=lambda d: int(d.name[4:]))
+    return [read_curve(d) for d in dirs]
 
 
 def scratch_table(records: list[Any], tasks: list[str], threshold: float) -> pd.DataFrame:
-    """Per task: env steps to `threshold` of every scratch seed (empty if not reached), mean, std."""
+    """Per task: env steps to `threshold` of every scratch seed (empty if not reached), the mean
+    over the seeds that reached it, its std, and how many reached it."""
     rows = []
     for task in tasks:
         runs = sorted((r for r in records if r.base == SCRATCH and r.task == task), key=lambda r: r.seed)
@@ -58,7 +103,7 @@ def _pair_curves(store: Path, target: str, seed: int = 0) -> dict[str, pd.DataFr
 
 def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget: float) -> pd.DataFrame:
     """Forward transfer of each successful transfer attempt of the continual runs, against the
-    target's first from-scratch curve (0 for tasks learned from scratch)."""
+    mean over every from-scratch seed of its target (0 for tasks learned from scratch)."""
     rows = []
     for s in summaries:
         for task, info in s["per_task"].items():
@@ -70,15 +115,31 @@ def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget:
             scratch = _scratch_curves(store, task)
             if attempt["base"] != SCRATCH and scratch:
                 curve = read_curve(Path(s["_dir"]) / attempt["run_dir"])
-                ft = metrics.forward_transfer(curve, scratch[0], budget)
+                ft = metrics.forward_transfer(curve, scratch, budget)
             rows.append({"rule": s["rule"], "seed": s["seed"], "task": task, "base": attempt["base"], "ft": ft})
     return pd.DataFrame(rows, columns=["rule", "seed", "task", "base", "ft"])
 
 
+def _heatmap_title(model: str) -> str:
+    if model == "expected":
+        return "Expected cost / scratch, E[base→target] / E[scratch→target]"
+    return "Transfer cost ratio A = C[base→target] / C[scratch→target]"
+
+
 def build_report(
-    store: Path, out: Path, tasks: list[str], thresholds: list[float], threshold: float, budget: float
+    store: Path,
+    out: Path,
+    tasks: list[str],
+    thresholds: list[float],
+    threshold: float,
+    budget: float,
+    cost_model: str = "expected",
+    reps: int = metrics.BOOTSTRAP_REPS,
 ) -> dict[str, Path]:
-    """Write every figure and summary.md for `store` into `out`; return what was written."""
+    """Write every figure and summary.md for `store` into `out`; return what was written.
+    `cost_model` prices the edges the curricula are planned on (see costs.edge_costs); `reps`
+    is the number of bootstrap resamples behind every interval."""
+    check_cost_model(cost_model)
     store, out = Path(store), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     records, problems = load_records(store)
@@ -86,36 +147,71 @@ def build_report(
     if not records and not summaries:
         raise UserError(f"no run records or continual summaries in {store}; nothing to report")
     written: dict[str, Path] = {}
-    md = [f"# skill-builder report: `{store}`", ""]
+    md = [
+        f"# skill-builder report: `{store_label(store)}`",
+        "",
+        f"Cost model: `{cost_model}`; intervals: 95% bootstrap over seeds ({reps:,} resamples, rliable).",
+        "",
+    ]
 
     plans: dict[str, Any] = {}
+    weights = None
+    pred_stats = None
     if records:
         costs, counts = cost_matrix(records, tasks, threshold=threshold)
+        pairs = pair_table(records, tasks, threshold)
+        expected = edge_costs(records, tasks, "expected", threshold)
+        weights = expected if cost_model == "expected" else edge_costs(records, tasks, "paper", threshold, budget)
         ratios = ratio_matrix(costs)
         scratch = scratch_table(records, tasks, threshold)
         scratch.to_csv(out / "scratch_table.csv", index=False)
         md += [f"## From scratch: env steps to {threshold:g} success, per seed", "", metrics.to_markdown(scratch), ""]
-        for name, frame in (("costs", costs), ("ratios", ratios), ("counts", counts)):
+        for name, frame in (("costs", costs), ("ratios", ratios), ("counts", counts), ("expected", expected)):
             write_matrix(frame, out / f"{name}.csv")
-        written["heatmap"] = Path(figures.plot_ratio_heatmap(ratios, out / "heatmap.png"))
-        md += ["## Transfer-cost ratio A = C / C[scratch -> target]", "", _matrix_md(ratios, "{:.2f}"), ""]
+        write_pairs(pairs, out / "pairs.csv")
+        probabilities = probability_matrix(pairs, tasks)
+        written["heatmap"] = Path(
+            figures.plot_ratio_heatmap(
+                ratio_matrix(weights), out / "heatmap.png", _heatmap_title(cost_model), probabilities=probabilities
+            )
+        )
         md += [
-            "## Cost C (env steps to the threshold; seeds reached/ran in counts.csv)",
+            f"## Edge weights / scratch ({cost_model} model)",
+            "",
+            _matrix_md(ratio_matrix(weights), "{:.2f}"),
+            "",
+            "## Success probability p of each edge (attempts that reached the threshold)",
+            "",
+            _matrix_md(probabilities, "{:.2f}"),
+            "",
+            "## Cost C (mean over the successes; seeds reached/ran in counts.csv, every pair in pairs.csv)",
             "",
             _matrix_md(costs, "{:,.0f}"),
             "",
         ]
+        transfers = [r for r in records if r.base != SCRATCH]
+        if transfers:
+            md += ["## Capping transfers at the target's scratch cost", ""]
+            for factor in CAP_FACTORS:
+                c = cap_savings(records, factor, threshold)
+                md.append(
+                    f"- cap {factor:g} x scratch: {c['over_cap']} of {c['transfers']} transfers ran past it; "
+                    f"it saves {c['saved']:,.0f} of {c['env_steps']:,.0f} transfer env steps "
+                    f"({c['saved_fraction']:.1%}); {c['already_capped']} were capped when run"
+                )
+            md.append("")
         try:
-            plans = {rule: plan(costs, rule, tasks=tasks) for rule in ("optimal", "pessimal")}
+            plans = {rule: plan(weights, rule, tasks=tasks) for rule in ("optimal", "pessimal")}
             written["trees"] = figures.plot_trees(plans, out / "trees.png")
             md += ["## Planned curricula", ""]
             for rule, c in plans.items():
                 md += [f"**{rule}** (predicted {c.predicted_cost:,.0f} env steps)", "", "```", c.render(), "```", ""]
         except UserError as ex:
             log.warning("no curriculum trees: %s", ex)
-        predicted = metrics.frontier_predicted(records, tasks, thresholds, RULES, censor=budget)
+        censor = budget if cost_model == "paper" else None
+        predicted = metrics.frontier_predicted(records, tasks, thresholds, RULES, censor=censor, model=cost_model)
         predicted.to_csv(out / "frontier_predicted.csv", index=False)
-        pred_stats = metrics.frontier_stats(predicted)
+        pred_stats = metrics.frontier_stats(predicted, reps=reps)
         scratch_curves = {t: c[0] for t in tasks if (c := _scratch_curves(store, t))}
         if scratch_curves:
             written["scratch_curves"] = figures.plot_curves(
@@ -127,22 +223,32 @@ def build_report(
                 written[f"pairs_{target}"] = figures.plot_curves(
                     pair_curves, out / f"pairs_{target}.png", title=f"Into {target}: scratch and every base (seed 0)"
                 )
-    else:
-        pred_stats = None
 
+    act_stats = None
+    table = None
     if summaries:
         actual = metrics.frontier_actual(summaries)
         actual.to_csv(out / "frontier_actual.csv", index=False)
-        act_stats = metrics.frontier_stats(actual)
-        table = metrics.summary_table(summaries, threshold)
+        act_stats = metrics.frontier_stats(actual, reps=reps)
+        table = metrics.summary_table(summaries, threshold, reps=reps)
         table.to_csv(out / "summary_table.csv", index=False)
-        md += [f"## Continual runs at threshold {threshold:g}", "", metrics.to_markdown(table), ""]
+        md += [
+            f"## Continual runs at threshold {threshold:g}",
+            "",
+            "Total env steps to learn every task (every attempt counted). `/ scratch`: mean total over the "
+            "scratch rule's; `P(fewer steps than scratch)`: probability that a run of the rule needs fewer "
+            "env steps than a scratch run; `actual / predicted`: mean over runs of each run's total over "
+            "its plan's prediction. All numbers in summary_table.csv.",
+            "",
+            metrics.summary_markdown(table, figures.RULE_LABELS),
+            "",
+        ]
         ft = forward_transfer_table(store, summaries, budget)
         if not ft.empty:
             ft.to_csv(out / "forward_transfer.csv", index=False)
             per_rule = ft.groupby("rule")["ft"].agg(["mean", "std", "count"]).reset_index()
             md += [
-                "## Forward transfer (Continual World's normalised area vs scratch)",
+                "## Forward transfer (Continual World's normalised area vs the mean of every scratch seed)",
                 "",
                 metrics.to_markdown(per_rule),
                 "",
@@ -164,16 +270,14 @@ def build_report(
                 curve, bounds = figures.continual_curve(runs[0], runs[0]["_dir"])
                 if not curve.empty:
                     written[f"continual_{rule}"] = figures.plot_curves(
-                        {f"{rule} seed {runs[0]['seed']}": curve},
+                        {f"{figures.rule_label(rule)} seed {runs[0]['seed']}": curve},
                         out / f"continual_{rule}.png",
                         bounds,
-                        title=f"Continual run, {rule} curriculum",
+                        title=f"Continual run, {figures.rule_label(rule)} curriculum",
                     )
-    else:
-        act_stats = None
     if pred_stats is not None or act_stats is not None:
         written["frontier"] = figures.plot_frontier(pred_stats, act_stats, out / "frontier.png")
-        md += claims(pred_stats, act_stats, costs if records else None, (plans or {}).get("optimal"))
+        md += claims(pred_stats, act_stats, weights, plans.get("optimal"), table)
     if problems:
         md += ["## Skipped records", ""] + [f"- `{p}`: {why}" for p, why in problems] + [""]
     md += ["Figures: " + ", ".join(f"`{p.name}`" for p in written.values()), ""]
@@ -183,7 +287,11 @@ def build_report(
 
 
 def claims(
-    pred: pd.DataFrame | None, act: pd.DataFrame | None, costs: pd.DataFrame | None, optimal: Any = None
+    pred: pd.DataFrame | None,
+    act: pd.DataFrame | None,
+    costs: pd.DataFrame | None,
+    optimal: Any = None,
+    table: pd.DataFrame | None = None,
 ) -> list[str]:
     """The paper's claims, checked against this store's numbers (markdown lines)."""
     lines = ["## The paper's claims, checked", ""]
@@ -205,8 +313,19 @@ def claims(
             if "pessimal" in row and others:
                 verdicts.append("pessimal worst" if row["pessimal"] >= max(others) else "pessimal not worst")
             lines.append(f"- {label} at {thr:g}: total / scratch total = {', '.join(parts)} ({'; '.join(verdicts)})")
+    if table is not None and not table.empty:
+        rows = table.set_index("rule")
+        for rule in [r for r in RULES if r in rows.index and r != "scratch"]:
+            r = rows.loc[rule]
+            if np.isfinite(r["ratio_to_scratch"]):
+                lines.append(
+                    f"- actual {figures.rule_label(rule)} / scratch = {r['ratio_to_scratch']:.2f} "
+                    f"[{r['ratio_lo']:.2f}, {r['ratio_hi']:.2f}]; P(fewer steps than scratch) = "
+                    f"{r['p_fewer_than_scratch']:.2f} [{r['p_fewer_lo']:.2f}, {r['p_fewer_hi']:.2f}]"
+                    + ("; interval excludes 1.0" if r["ratio_hi"] < 1 or r["ratio_lo"] > 1 else "")
+                )
     if optimal is not None and costs is not None:
-        order = [t for t in optimal.order]
+        order = list(optimal.order)
         scratch_cost = [float(costs.loc[SCRATCH, t]) for t in order]
         rank = pd.Series(scratch_cost).rank().to_numpy()
         rho = float(np.corrcoef(np.arange(len(order)), rank)[0, 1]) if len(order) > 2 else float("nan")
@@ -215,15 +334,14 @@ def claims(
             f"- optimal learning order with scratch costs: {listed}; rank correlation of position and "
             f"scratch cost {rho:+.2f} (negative: harder tasks first)"
         )
-    if pred is not None and act is not None and not pred.empty and not act.empty:
-        both = means(pred).join(means(act), lsuffix="_pred", rsuffix="_act", how="inner")
-        for thr, row in both.iterrows():
-            parts = [
-                f"{r} {row[f'{r}_act'] / row[f'{r}_pred']:.2f}"
-                for r in RULES
-                if f"{r}_act" in row and f"{r}_pred" in row and np.isfinite(row[f"{r}_act"])
-            ]
-            lines.append(f"- actual / predicted at {thr:g}: {', '.join(parts)}")
+    if table is not None and not table.empty:
+        parts = [
+            f"{figures.rule_label(r.rule)} {r.actual_over_predicted:.2f} [{r.aop_lo:.2f}, {r.aop_hi:.2f}]"
+            for r in table.itertuples(index=False)
+            if np.isfinite(r.actual_over_predicted)
+        ]
+        if parts:
+            lines.append(f"- actual / predicted (mean over runs of each run's own prediction): {', '.join(parts)}")
     return [*lines, ""]
 
 

@@ -3,20 +3,23 @@
 from __future__ import annotations
 
 import logging
+import math
 import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import OmegaConf
 
 from .config import BudgetConfig, EnvConfig, PPOConfig, TransferConfig, to_container
 from .errors import UserError
 from .records import RunRecord, read_curve, read_record, run_dir
+from .rejection import Reference
 from .skills import SkillLibrary
 from .tasks import SCRATCH
-from .training import RunSpec, config_hash, scratch_reference, train_run
+from .training import RunSpec, config_hash, train_run
 
 log = logging.getLogger(__name__)
 
@@ -97,11 +100,61 @@ def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunR
     return record
 
 
-def scratch_curve(settings: Settings, task: str) -> Any:
+def scratch_records(settings: Settings, task: str) -> list[tuple[Path, RunRecord]]:
+    """Every readable scratch record of `task` in the store (seed folders only)."""
+    out = []
+    for path in sorted((settings.store / "runs" / f"{SCRATCH}__{task}").glob("seed*/record.json")):
+        if not path.parent.name[4:].isdigit():
+            continue
+        try:
+            out.append((path.parent, read_record(path.parent)))
+        except UserError as ex:
+            log.warning("skipped %s: %s", path.parent, ex)
+    return out
+
+
+def scratch_curve(settings: Settings, task: str) -> Reference | None:
     """The target's from-scratch reference curve: the mean over its scratch records."""
-    dirs = sorted(p.parent for p in (settings.store / "runs" / f"{SCRATCH}__{task}").glob("seed*/record.json"))
-    dirs = [d for d in dirs if d.name[4:].isdigit()]
-    return scratch_reference([read_curve(d) for d in dirs]) if dirs else None
+    return Reference.from_curves([read_curve(d) for d, _ in scratch_records(settings, task)])
+
+
+def scratch_cost(settings: Settings, task: str) -> float | None:
+    """The censored mean scratch cost of `task`: the steps to the threshold, or the steps spent
+    by a seed that never reached it (None without records)."""
+    records = [r for _, r in scratch_records(settings, task)]
+    if not records:
+        return None
+    return float(np.mean([r.cost if r.cost is not None else r.env_steps for r in records]))
+
+
+def cap_steps(settings: Settings, task: str) -> int | None:
+    """Where a transfer into `task` stops under `transfer.cap` (None: no cap)."""
+    if settings.transfer.cap == "none":
+        return None
+    cost = scratch_cost(settings, task)
+    if cost is None:
+        raise UserError(
+            f"transfer.cap={settings.transfer.cap} needs a from-scratch record of '{task}' in {settings.store}; run: "
+            f"python -m skill_builder mode=train task={task} store={settings.store}, or set transfer.cap=none"
+        )
+    return math.ceil(settings.transfer.cap_factor * cost)
+
+
+def random_return(settings: Settings, task: str) -> float:
+    """A uniformly random policy's mean return on `task` (8 episodes), measured once per store
+    and kept beside its scratch records."""
+    from .evaluation import random_policy_return
+    from .io import read_json, write_json
+
+    path = settings.store / "runs" / f"{SCRATCH}__{task}" / "random_policy.json"
+    if path.exists():
+        try:
+            return float(read_json(path)["mean_return"])
+        except (UserError, KeyError) as ex:
+            log.warning("measuring again: %s (%s)", path, ex)
+    value = random_policy_return(task, episodes=8, seed=0, goal_seed=settings.env.goal_seed)
+    write_json(path, {"kind": "random_policy", "task": task, "episodes": 8, "mean_return": value})
+    return value
 
 
 def run_scratch(settings: Settings, task: str, seed: int, tracker: Any = None) -> RunRecord:
@@ -109,19 +162,46 @@ def run_scratch(settings: Settings, task: str, seed: int, tracker: Any = None) -
     found = existing_record(settings, SCRATCH, task, seed)
     if found is not None:
         return found
-    return train_run(settings.spec(task, seed, run_dir(settings.store, SCRATCH, task, seed)), tracker)
+    record = train_run(settings.spec(task, seed, run_dir(settings.store, SCRATCH, task, seed)), tracker)
+    random_return(settings, task)
+    return record
+
+
+def threshold_skill(record: RunRecord, threshold: float) -> str | None:
+    """The id of the skill a run held when it first reached `threshold` (its snapshot, or its
+    final skill when it stopped there); None if it never reached it."""
+    key = f"{threshold:g}"
+    if record.snapshots.get(key):
+        return record.snapshots[key]
+    step = record.threshold_steps.get(key)
+    if step is not None and record.skill and step == record.env_steps:
+        return record.skill
+    if record.outcome == "success" and abs(record.threshold - threshold) < 1e-9 and not record.snapshots:
+        return record.skill  # a record from before snapshots: it stopped at the threshold
+    return None
 
 
 def base_skill_for(settings: Settings, base: str, seed: int) -> Any:
-    """The scratch skill of `base` to clone (seed `transfer.base_seed`, default the run's)."""
+    """The scratch skill of `base` to clone (seed `transfer.base_seed`, default the run's): the
+    skill as it was when it first reached the threshold. A base that never reached it is refused
+    unless `transfer.allow_failed_base`."""
     want = settings.transfer.base_seed if settings.transfer.base_seed is not None else seed
-    skill = settings.library.find(base, base=SCRATCH, seed=want)
-    if skill is None:
-        raise UserError(
-            f"no skill for base '{base}' (seed {want}) in {settings.library.root}; train it with: "
-            f"python -m skill_builder mode=train task={base} seed={want} store={settings.store}"
-        )
-    return skill
+    directory = run_dir(settings.store, SCRATCH, base, want)
+    train = f"python -m skill_builder mode=train task={base} seed={want} store={settings.store}"
+    if not (directory / "record.json").exists():
+        raise UserError(f"no skill for base '{base}' (seed {want}) in {settings.store}; train it with: {train}")
+    record = read_record(directory)
+    skill_id = threshold_skill(record, settings.budget.threshold)
+    if skill_id is None:
+        if not settings.transfer.allow_failed_base:
+            raise UserError(
+                f"the base skill '{base}' (seed {want}) never reached the threshold {settings.budget.threshold:g}; "
+                "choose another base or set transfer.allow_failed_base=true"
+            )
+        skill_id = record.skill
+    if skill_id is None:
+        raise UserError(f"the scratch run {directory} stored no skill; rerun it with: {train} force=true")
+    return settings.library.get(skill_id)
 
 
 def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker: Any = None) -> RunRecord:
@@ -146,7 +226,10 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
         base=base,
         base_skill=skill,
         base_library=settings.library,
-        scratch_curve=reference,
+        base_seed=int(skill.meta.get("seed", seed)),
+        scratch_reference=reference,
+        random_return=random_return(settings, target),
+        cap_steps=cap_steps(settings, target),
     )
     return train_run(spec, tracker)
 

@@ -10,15 +10,25 @@ import hashlib
 import json
 import logging
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from .callbacks import (
+    LogProgress,
+    LogToTracker,
+    RecordLearningCurve,
+    RejectIfBehindScratch,
+    SaveCheckpoint,
+    SaveSnapshots,
+    StopTrainingOnSuccessRate,
+)
 from .config import BudgetConfig, EnvConfig, PPOConfig, TransferConfig
 from .records import RunRecord, write_record
+from .rejection import Reference, RejectionRule
 from .skills import Skill, SkillLibrary
 from .tasks import SCRATCH
 
@@ -40,15 +50,23 @@ class RunSpec:
     base_library: SkillLibrary | None = None
     transfer: TransferConfig = field(default_factory=TransferConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
-    scratch_curve: pd.DataFrame | None = None  # the target's from-scratch curve, for rejection
+    base_seed: int | None = None  # the seed of the base skill (transfers)
+    scratch_reference: Reference | None = None  # the target's from-scratch curve, for rejection
+    random_return: float | None = None  # a uniformly random policy's mean return on the task
+    cap_steps: int | None = None  # stop a transfer here (censored as `capped`)
     save_skill: str = "always"  # always | success | never
     progress_every: int = 20_000
     config: dict[str, Any] = field(default_factory=dict)
 
 
 def config_hash(ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: TransferConfig | None = None) -> str:
-    """A short hash of what determines a run's result (not paths, not logging)."""
-    parts = [asdict(ppo), asdict(budget), asdict(env)] + ([asdict(transfer)] if transfer else [])
+    """A short hash of what determines a run's result (not paths, not logging).
+
+    `budget.stop_at` is left out: it only lets a run go on past the threshold, and every
+    threshold's first step and skill snapshot are kept, so a run that went on serves both.
+    """
+    budget_part = {k: v for k, v in asdict(budget).items() if k != "stop_at"}
+    parts = [asdict(ppo), budget_part, asdict(env)] + ([asdict(transfer)] if transfer else [])
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -79,15 +97,16 @@ def ppo_kwargs(ppo: PPOConfig, seed: int) -> dict[str, Any]:
 
 
 def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
-    """A fresh SB3 PPO for the preset `ppo` on `venv`."""
+    """A fresh PPO for the preset `ppo` on `venv`: `LeanPPO`, SB3's PPO with a leaner rollout
+    and update that learns the same weights (see ppo.py and README, Throughput)."""
     import torch as th
-    from stable_baselines3 import PPO
 
-    # torch.distributions re-checks every Normal's arguments on creation, twice per env step
-    # and once per minibatch; the checks change no number and cost about a third of the
-    # policy's forward time here (see README, Throughput).
+    from .ppo import LeanPPO
+
+    # torch.distributions re-checks every Normal's arguments on creation; the checks change no
+    # number. LeanPPO's own paths build no distributions; SB3's (predict, evaluation) still do.
     th.distributions.Distribution.set_default_validate_args(False)
-    return PPO("MlpPolicy", venv, **ppo_kwargs(ppo, seed))
+    return LeanPPO("MlpPolicy", venv, **ppo_kwargs(ppo, seed))
 
 
 def make_training_env(spec: RunSpec) -> Any:
@@ -113,9 +132,21 @@ def make_training_env(spec: RunSpec) -> Any:
     )
 
 
+@dataclass
+class Start:
+    """Where a run's training starts: a fresh model, a transfer's clone, or a checkpoint."""
+
+    model: Any
+    venv: Any
+    warmup_steps: int = 0
+    elapsed: float = 0.0
+    transfer: dict[str, Any] | None = None  # warm-up, jumpstart and input statistics of a clone
+    checkpoint: dict[str, Any] | None = None  # the state of the checkpoint resumed from
+
+
 def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
-    """Run PPO on `spec.task` until the success threshold (or rejection, or the budget),
-    then write the record and the curve to `spec.out_dir` and store the skill.
+    """Run PPO on `spec.task` until the success threshold (or rejection, the cap or the
+    budget), then write the record and the curve to `spec.out_dir` and store the skill.
 
     A checkpoint in `spec.out_dir` (from a killed run with the same settings) is resumed:
     the step count, curve, success window and optimiser continue where they were.
@@ -124,85 +155,253 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
     from stable_baselines3.common.callbacks import CallbackList
 
     from . import checkpoint
-    from .callbacks import (
-        LogProgress,
-        LogToTracker,
-        RecordLearningCurve,
-        RejectIfBehindScratch,
-        SaveCheckpoint,
-        StopTrainingOnSuccessRate,
-    )
 
     th.set_num_threads(spec.ppo.torch_threads)
     t0 = time.time()
-    transfer = spec.base != SCRATCH
+    digest = run_hash(spec)
+    start = _start(spec, digest, tracker)
     budget = spec.budget
-    digest = config_hash(spec.ppo, budget, spec.env, spec.transfer if transfer else None)
-    resume = checkpoint.latest(spec.out_dir)
-    if resume is not None and resume[1].get("config_hash") != digest:
-        log.warning("ignoring checkpoint in %s: made with other settings", spec.out_dir)
-        resume = None
-    if resume is None:
-        venv = make_training_env(spec)
-        model = build_model(spec.ppo, venv, spec.seed)
-        warm = _clone_and_warm_up(spec, model, venv, tracker) if transfer else None
-        warmup_steps, elapsed = (warm.env_steps if warm else 0), 0.0
-        model.num_timesteps = warmup_steps
-        warm_dict = warm.to_dict() if warm else None
-    else:
-        folder, state = resume
-        model, venv = _resume(spec, folder, state)
-        warmup_steps, elapsed, warm_dict = state["warmup_steps"], state["elapsed"], state["warmup"]
-        log.info("resuming %s from its checkpoint at %s env steps", spec.out_dir, f"{model.num_timesteps:,}")
-
     stop_at = max(budget.threshold, budget.stop_at or 0.0)
-    curve = RecordLearningCurve(budget.success_window, sorted({*budget.frontier, budget.threshold}), t0 - elapsed)
-    if resume is not None:
-        curve.restore(resume[1]["curve"])
-    stop = StopTrainingOnSuccessRate(curve, stop_at)
-    label = f"[{spec.base}->{spec.task} s{spec.seed}]" if transfer else f"[{spec.task} s{spec.seed}]"
+    curve = RecordLearningCurve(budget.success_window, sorted({*budget.frontier, budget.threshold}), t0 - start.elapsed)
+    snapshots: dict[str, str] = {}
+    held: dict[str, Any] = {}  # the rejection callback, once built
+    if start.checkpoint is not None:
+        curve.restore(start.checkpoint["curve"])
+        snapshots.update(start.checkpoint.get("snapshots", {}))
 
     def save_checkpoint(m: Any) -> None:
         state = {
             "config_hash": digest,
             "env_steps": int(m.num_timesteps),
-            "warmup_steps": warmup_steps,
-            "warmup": warm_dict,
+            "warmup_steps": start.warmup_steps,
+            "transfer": start.transfer,
             "elapsed": time.time() - curve.start_time,
             "curve": curve.state(),
+            "snapshots": snapshots,
+            "rejection": held["reject"].rule.summary() if held.get("reject") else None,
         }
-        checkpoint.save(spec.out_dir, m, venv, state)
+        checkpoint.save(spec.out_dir, m, start.venv, state)
 
-    callbacks = [
-        curve,
-        stop,
-        LogProgress(curve, label, budget.max_steps, spec.progress_every),
-        SaveCheckpoint(budget.checkpoint_every, save_checkpoint),
-    ]
-    reject = None
-    if transfer and spec.transfer.rejection and spec.scratch_curve is not None:
-        reject = RejectIfBehindScratch(
-            curve, spec.scratch_curve["env_steps"], spec.scratch_curve["mean_return"], budget.rejection_offset
-        )
-        callbacks.append(reject)
-    if tracker is not None:
-        callbacks.append(LogToTracker(curve, tracker))
-
-    remaining = budget.max_steps - int(model.num_timesteps)
+    callbacks, reject = _callbacks(spec, curve, stop_at, save_checkpoint, snapshots, start, tracker)
+    held["reject"] = reject
+    model = start.model
+    limit = min(budget.max_steps, spec.cap_steps or budget.max_steps)
+    remaining = limit - int(model.num_timesteps)
     if remaining > 0 and not _already_stopped(curve, stop_at):
         # reset_num_timesteps=False keeps warm-up (and pre-resume) steps on the run's step axis
         model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
-    env_steps = int(model.num_timesteps)
-    wall = time.time() - curve.start_time
+    record = _record(spec, start, curve, reject, digest)
+    record.snapshots = dict(snapshots)
+    if spec.save_skill == "always" or (spec.save_skill == "success" and record.outcome == "success"):
+        record.skill = _save_skill(spec, model, start.venv, record.outcome, record.final_success_rate, digest).id
+    start.venv.close()
+    write_record(spec.out_dir, record, pd.DataFrame(curve.rows))
+    checkpoint.remove(spec.out_dir)
+    log.info(
+        "%s %s after %s env steps (cost %s, %.0f s, %.0f steps/s)",
+        _label(spec),
+        record.outcome,
+        f"{record.env_steps:,}",
+        record.cost,
+        record.wall_time,
+        record.steps_per_second,
+    )
+    return record
 
+
+def run_hash(spec: RunSpec) -> str:
+    """The config hash of a run: a transfer's includes the transfer settings."""
+    return config_hash(spec.ppo, spec.budget, spec.env, spec.transfer if spec.base != SCRATCH else None)
+
+
+def _label(spec: RunSpec) -> str:
+    return f"[{spec.base}->{spec.task} s{spec.seed}]" if spec.base != SCRATCH else f"[{spec.task} s{spec.seed}]"
+
+
+def _start(spec: RunSpec, digest: str, tracker: Any) -> Start:
+    """Resume the run's checkpoint if it has one with the same settings, else build the model
+    (for a transfer: clone the base and warm up the critic)."""
+    from . import checkpoint
+
+    resume = checkpoint.latest(spec.out_dir)
+    if resume is not None and resume[1].get("config_hash") != digest:
+        log.warning("ignoring checkpoint in %s: made with other settings", spec.out_dir)
+        resume = None
+    if resume is not None:
+        folder, state = resume
+        model, venv = _resume(spec, folder, state)
+        log.info("resuming %s from its checkpoint at %s env steps", spec.out_dir, f"{model.num_timesteps:,}")
+        return Start(model, venv, state["warmup_steps"], state["elapsed"], state.get("transfer"), state)
+    venv = make_training_env(spec)
+    ppo = spec.ppo
+    if spec.base != SCRATCH and spec.transfer.learning_rate is not None:
+        ppo = replace(ppo, learning_rate=spec.transfer.learning_rate)
+    model = build_model(ppo, venv, spec.seed)
+    if spec.base == SCRATCH:
+        return Start(model, venv)
+    info, steps = _clone(spec, model, venv, tracker)
+    model.num_timesteps = steps
+    return Start(model, venv, steps, 0.0, info)
+
+
+def _clone(spec: RunSpec, model: Any, venv: Any, tracker: Any) -> tuple[dict[str, Any], int]:
+    """A transfer's start: the base's actor and statistics, the normaliser variant, the value
+    warm-up. Returns what the record keeps of it and the env steps it used."""
+    from .cloning import adapt_inputs, freeze, near_constant, zero_inputs
+    from .warmup import collect, fit_value_function
+
+    assert spec.base_skill is not None and spec.base_library is not None
+    t = spec.transfer
+    keep_critic = t.value_init == "base"
+    spec.base_library.clone_into(spec.base_skill, model, venv.obs_rms, keep_critic=keep_critic)
+    if t.obs_norm != "copy":
+        zero_inputs(model.policy, near_constant(venv.obs_rms, t.obs_norm_tol), critic=keep_critic)
+    info: dict[str, Any] = {"log_std_mean": float(model.policy.log_std.detach().mean())}
+    if not t.warmup and t.obs_norm == "copy":
+        if t.obs_norm_update != "continue":
+            adapt_inputs(
+                model.policy,
+                venv,
+                venv.obs_rms.mean[None],
+                "copy",
+                t.obs_norm_update,
+                t.obs_norm_tol,
+                t.obs_norm_restart_count,
+                keep_critic,
+            )
+        return info, 0
+    # The warm-up batch: the clone acts with exactly the base's statistics (no update), so it
+    # also measures the jumpstart, and gives the target's statistics for the variants.
+    freeze(venv)
+    before = _episode_counts(venv)
+    batch = collect(model, venv, t.warmup_steps)
+    info["jumpstart"] = _jumpstart(venv, before)
+    raw = batch.obs.reshape(-1, batch.obs.shape[-1])
+    inputs = adapt_inputs(
+        model.policy, venv, raw, t.obs_norm, t.obs_norm_update, t.obs_norm_tol, t.obs_norm_restart_count, keep_critic
+    )
+    info["inputs"] = inputs.to_dict()
+    steps = int(raw.shape[0])
+    if t.warmup:
+        # every transfer.warmup_<name> setting but the step count is fit_value_function's <name>
+        fit = {k[len("warmup_") :]: v for k, v in asdict(t).items() if k.startswith("warmup_") and k != "warmup_steps"}
+        warm = fit_value_function(model, venv, batch, **fit)
+        info["warmup"] = warm.to_dict()
+        log.info(
+            "%s value warm-up: %d epochs in %.1f s, loss %.4f -> %.4f, explained variance %.3f -> %.3f",
+            _label(spec),
+            warm.epochs,
+            warm.seconds,
+            warm.value_loss_before,
+            warm.value_loss_after,
+            warm.explained_variance_before,
+            warm.explained_variance_after,
+        )
+    js = info["jumpstart"]
+    log.info(
+        "%s jumpstart: success %.2f, return %.1f over %d episodes; inputs %s: %d near-constant, clip %.3f -> %.3f",
+        _label(spec),
+        js["success_rate"],
+        js["mean_return"],
+        js["episodes"],
+        t.obs_norm,
+        inputs.near_constant,
+        inputs.clip_fraction_copied,
+        inputs.clip_fraction,
+    )
+    if tracker is not None:
+        flat = {f"jumpstart/{k}": v for k, v in js.items()}
+        flat.update({f"inputs/{k}": v for k, v in inputs.to_dict().items() if not isinstance(v, str)})
+        flat.update({f"warmup/{k}": v for k, v in info.get("warmup", {}).items()})
+        tracker.log(flat, step=steps)
+    return info, steps
+
+
+def _episode_counts(venv: Any) -> list[int]:
+    return [len(s) for s in venv.get_attr("episode_successes")]
+
+
+def _jumpstart(venv: Any, before: list[int]) -> dict[str, Any]:
+    """Success rate and mean return of the episodes finished since `before` (the clone's own,
+    before any policy update)."""
+    successes = [s[n:] for s, n in zip(venv.get_attr("episode_successes"), before, strict=True)]
+    returns = [r[n:] for r, n in zip(venv.env_method("get_episode_rewards"), before, strict=True)]
+    flat_s = [float(x) for s in successes for x in s]
+    flat_r = [float(x) for r in returns for x in r]
+    return {
+        "episodes": len(flat_s),
+        "success_rate": float(np.mean(flat_s)) if flat_s else float("nan"),
+        "mean_return": float(np.mean(flat_r)) if flat_r else float("nan"),
+    }
+
+
+def _callbacks(
+    spec: RunSpec,
+    curve: RecordLearningCurve,
+    stop_at: float,
+    save_checkpoint: Any,
+    snapshots: dict[str, str],
+    start: Start,
+    tracker: Any,
+) -> tuple[list[Any], RejectIfBehindScratch | None]:
+    """The run's callbacks; the rejection callback (transfers only) is also returned."""
+    budget = spec.budget
+    callbacks = [
+        curve,
+        StopTrainingOnSuccessRate(curve, stop_at),
+        LogProgress(curve, _label(spec), budget.max_steps, spec.progress_every),
+        SaveCheckpoint(budget.checkpoint_every, save_checkpoint),
+    ]
+    if spec.base == SCRATCH and spec.save_skill != "never":
+
+        def snapshot(threshold: float, model: Any) -> None:
+            if threshold >= stop_at - 1e-12:
+                return  # the run stops here: its final skill is this snapshot
+            skill = _save_skill(spec, model, start.venv, "snapshot", curve.success_rate, run_hash(spec), threshold)
+            snapshots[f"{threshold:g}"] = skill.id
+
+        callbacks.append(SaveSnapshots(curve, snapshot, skip=set(snapshots)))
+    reject = None
+    if spec.base != SCRATCH and spec.transfer.rejection and spec.scratch_reference is not None:
+        rule = RejectionRule(
+            spec.scratch_reference,
+            budget.rejection_offset,
+            budget.success_window,
+            spec.transfer.rejection_margin,
+            spec.transfer.rejection_patience,
+        )
+        if start.checkpoint is not None and start.checkpoint.get("rejection"):
+            rule.checks = int(start.checkpoint["rejection"]["checks"])
+            rule.below = int(start.checkpoint["rejection"]["below"])
+        reject = RejectIfBehindScratch(curve, rule)
+        callbacks.append(reject)
+    if tracker is not None:
+        callbacks.append(LogToTracker(curve, tracker))
+    return callbacks, reject
+
+
+def _record(
+    spec: RunSpec, start: Start, curve: RecordLearningCurve, reject: RejectIfBehindScratch | None, digest: str
+) -> RunRecord:
+    """The run's record from its curve and how it stopped."""
+    budget = spec.budget
+    env_steps = int(start.model.num_timesteps)
+    wall = time.time() - curve.start_time
     cost = curve.reached.get(float(budget.threshold))
     if cost is not None:
         outcome = "success"
-    elif reject is not None and reject.rejected_at is not None:
+    elif reject is not None and reject.rule.rejected_at is not None:
         outcome = "rejected"
+    elif spec.cap_steps is not None and env_steps >= spec.cap_steps and spec.cap_steps < budget.max_steps:
+        outcome = "capped"
     else:
         outcome = "budget"
-    record = RunRecord(
+    info = start.transfer or {}
+    first = next((r for r in curve.rows if r["window_full"]), None)
+    collapsed = None
+    if spec.base != SCRATCH and first is not None and spec.random_return is not None:
+        collapsed = bool(first["mean_return"] < spec.random_return)
+    return RunRecord(
         task=spec.task,
         base=spec.base,
         seed=spec.seed,
@@ -212,84 +411,52 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
         threshold=budget.threshold,
         threshold_steps={f"{t:g}": s for t, s in curve.reached.items()},
         final_success_rate=curve.success_rate if curve.successes else None,
-        rejected_at=reject.rejected_at if reject else None,
-        warmup_steps=warmup_steps,
-        warmup=warm_dict,
+        rejected_at=reject.rule.rejected_at if reject else None,
+        rejection=reject.rule.summary() if reject else None,
+        warmup_steps=start.warmup_steps,
+        warmup=info.get("warmup"),
+        jumpstart={**info.get("jumpstart", {}), "log_std_mean": info.get("log_std_mean")} if info else None,
+        inputs=info.get("inputs"),
+        first_window_return=first["mean_return"] if first else None,
+        random_return=spec.random_return,
+        collapsed=collapsed,
+        cap_steps=spec.cap_steps,
+        base_seed=spec.base_seed,
         wall_time=wall,
         steps_per_second=env_steps / max(wall, 1e-9),
         base_skill=spec.base_skill.id if spec.base_skill else None,
         config_hash=digest,
         config=spec.config,
     )
-    if spec.save_skill == "always" or (spec.save_skill == "success" and outcome == "success"):
-        skill = spec.library.save(
-            model,
-            venv.obs_rms,
-            {
-                "task": spec.task,
-                "base": spec.base,
-                "base_skill": record.base_skill,
-                "seed": spec.seed,
-                "env_steps": env_steps,
-                "success_rate": record.final_success_rate,
-                "outcome": outcome,
-                "config_hash": record.config_hash,
-            },
-        )
-        record.skill = skill.id
-    venv.close()
-    write_record(spec.out_dir, record, pd.DataFrame(curve.rows))
-    checkpoint.remove(spec.out_dir)
-    log.info(
-        "%s %s after %s env steps (cost %s, %.0f s, %.0f steps/s)",
-        label,
-        outcome,
-        f"{env_steps:,}",
-        cost,
-        wall,
-        record.steps_per_second,
-    )
-    return record
+
+
+def _save_skill(
+    spec: RunSpec,
+    model: Any,
+    venv: Any,
+    outcome: str,
+    success_rate: float | None,
+    digest: str,
+    threshold: float | None = None,
+) -> Skill:
+    meta = {
+        "task": spec.task,
+        "base": spec.base,
+        "base_skill": spec.base_skill.id if spec.base_skill else None,
+        "seed": spec.seed,
+        "env_steps": int(model.num_timesteps),
+        "success_rate": success_rate,
+        "outcome": outcome,
+        "config_hash": digest,
+    }
+    if threshold is not None:
+        meta["snapshot_threshold"] = float(threshold)
+    return spec.library.save(model, venv.obs_rms, meta)
 
 
 def _already_stopped(curve: Any, stop_at: float) -> bool:
     """A resumed run whose curve already reached the stopping success rate."""
     return curve.window_full and curve.success_rate >= stop_at - 1e-12 and bool(curve.rows)
-
-
-def _clone_and_warm_up(spec: RunSpec, model: Any, venv: Any, tracker: Any) -> Any:
-    """Load the base skill's actor and observation statistics; warm up a fresh critic."""
-    from .warmup import warm_up_value_function
-
-    assert spec.base_skill is not None and spec.base_library is not None
-    keep_critic = spec.transfer.value_init == "base"
-    spec.base_library.clone_into(spec.base_skill, model, venv.obs_rms, keep_critic=keep_critic)
-    if not spec.transfer.warmup:
-        return None
-    t = spec.transfer
-    warm = warm_up_value_function(
-        model,
-        venv,
-        t.warmup_steps,
-        t.warmup_max_epochs,
-        t.warmup_tol,
-        t.warmup_patience,
-        t.warmup_lr,
-        t.warmup_batch_size,
-    )
-    log.info(
-        "value warm-up: %d steps, %d epochs in %.1f s, loss %.4f -> %.4f, explained variance %.3f -> %.3f",
-        warm.env_steps,
-        warm.epochs,
-        warm.seconds,
-        warm.value_loss_before,
-        warm.value_loss_after,
-        warm.explained_variance_before,
-        warm.explained_variance_after,
-    )
-    if tracker is not None:
-        tracker.log({f"warmup/{k}": v for k, v in warm.to_dict().items()}, step=warm.env_steps)
-    return warm
 
 
 def _resume(spec: RunSpec, folder: Path, state: dict[str, Any]) -> tuple[Any, Any]:
@@ -309,16 +476,3 @@ def _resume(spec: RunSpec, folder: Path, state: dict[str, Any]) -> tuple[Any, An
     model = PPO.load(folder / "model.zip", env=venv, device="cpu")
     restore_rng(state["rng"])
     return model, venv
-
-
-def scratch_reference(curves: list[pd.DataFrame]) -> pd.DataFrame | None:
-    """Mean from-scratch curve of several seeds on a common step grid (each curve held at
-    its last value past its end), for the rejection rule."""
-    curves = [c for c in curves if not c.empty]
-    if not curves:
-        return None
-    if len(curves) == 1:
-        return curves[0][["env_steps", "mean_return"]]
-    grid = np.unique(np.concatenate([c["env_steps"].to_numpy() for c in curves]))
-    returns = np.mean([np.interp(grid, c["env_steps"], c["mean_return"].ffill().bfill()) for c in curves], axis=0)
-    return pd.DataFrame({"env_steps": grid, "mean_return": returns})

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from .config import MODES, RULES
+from .config import MODES, OBS_NORM, OBS_NORM_UPDATE
+from .costs import COST_MODELS
+from .curriculum import RULES
 from .errors import UserError
 from .tasks import MT10, check_base, check_task
 
@@ -51,6 +53,11 @@ def validate(cfg: Any) -> None:
         p.batch_size <= p.n_envs * p.n_steps,
         f"ppo.batch_size={p.batch_size} exceeds the rollout size n_envs*n_steps={p.n_envs * p.n_steps}",
     )
+    _require(
+        (p.n_envs * p.n_steps) % p.batch_size == 0,
+        f"ppo.batch_size={p.batch_size} does not divide the rollout size n_envs*n_steps={p.n_envs * p.n_steps}; "
+        "choose a divisor (otherwise every epoch ends on a short minibatch)",
+    )
     _require(p.activation in ("tanh", "relu"), f"ppo.activation '{p.activation}'; allowed: tanh, relu")
     _require(p.vec_env in ("dummy", "subproc"), f"ppo.vec_env '{p.vec_env}'; allowed: dummy, subproc")
     _require(0 < p.gamma <= 1, f"ppo.gamma={p.gamma} is outside (0, 1]")
@@ -64,13 +71,45 @@ def validate(cfg: Any) -> None:
     _require(tr.value_init in ("fresh", "base"), f"transfer.value_init '{tr.value_init}'; allowed: fresh, base")
     _require(tr.warmup_steps > 0, f"transfer.warmup_steps={tr.warmup_steps} must be positive")
     _require(tr.warmup_max_epochs > 0, f"transfer.warmup_max_epochs={tr.warmup_max_epochs} must be positive")
+    _require(0 <= tr.warmup_holdout < 1, f"transfer.warmup_holdout={tr.warmup_holdout} is outside [0, 1)")
+    _require(tr.warmup_patience >= 1, f"transfer.warmup_patience={tr.warmup_patience} must be >= 1")
+    _require(tr.warmup_lr > 0, f"transfer.warmup_lr={tr.warmup_lr} must be positive")
+    _require(tr.warmup_tol >= 0, f"transfer.warmup_tol={tr.warmup_tol} must be >= 0 (a relative improvement)")
+    _require(
+        tr.warmup_batch_size >= 0,
+        f"transfer.warmup_batch_size={tr.warmup_batch_size} must be >= 0 (0: the whole batch in one step)",
+    )
     _require(
         cfg.mode.name not in ("transfer", "continual") or not tr.warmup or tr.warmup_steps < b.max_steps,
         f"transfer.warmup_steps={tr.warmup_steps} must be below budget.max_steps={b.max_steps}",
     )
+    _require(tr.obs_norm in OBS_NORM, f"transfer.obs_norm '{tr.obs_norm}'; allowed: {', '.join(OBS_NORM)}")
+    _require(
+        tr.obs_norm_update in OBS_NORM_UPDATE,
+        f"transfer.obs_norm_update '{tr.obs_norm_update}'; allowed: {', '.join(OBS_NORM_UPDATE)}",
+    )
+    _require(tr.obs_norm_tol >= 0, f"transfer.obs_norm_tol={tr.obs_norm_tol} must be >= 0 (a std)")
+    _require(
+        tr.obs_norm_restart_count > 0,
+        f"transfer.obs_norm_restart_count={tr.obs_norm_restart_count} must be a positive step count",
+    )
+    _require(
+        tr.learning_rate is None or tr.learning_rate > 0,
+        f"transfer.learning_rate={tr.learning_rate} must be null or positive",
+    )
+    _require(0 <= tr.rejection_margin < 1, f"transfer.rejection_margin={tr.rejection_margin} is outside [0, 1)")
+    _require(tr.rejection_patience >= 1, f"transfer.rejection_patience={tr.rejection_patience} must be >= 1")
+    _require(tr.cap in ("none", "scratch"), f"transfer.cap '{tr.cap}'; allowed: none, scratch")
+    _require(
+        tr.cap_factor >= 1, f"transfer.cap_factor={tr.cap_factor} must be >= 1 (below 1 the cap can change the optimum)"
+    )
     _require(
         cfg.curriculum.rule in RULES,
         f"unknown curriculum rule '{cfg.curriculum.rule}'; allowed: {', '.join(RULES)}",
+    )
+    _require(
+        cfg.curriculum.cost_model in COST_MODELS,
+        f"unknown curriculum.cost_model '{cfg.curriculum.cost_model}'; allowed: {', '.join(COST_MODELS)}",
     )
     _require(
         cfg.logger.backend in ("wandb", "none"),

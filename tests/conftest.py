@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["ppo=tiny", "budget=tiny", "logger=disabled", "transfer.warmup_steps=1000"]
+# tiny runs never reach the threshold, so their skills are bases only with allow_failed_base
+TINY = ["ppo=tiny", "budget=tiny", "logger=disabled", "transfer.warmup_steps=1000", "transfer.allow_failed_base=true"]
 
 
 def cli(*args: str, timeout: float = 600, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:

@@ -88,7 +88,7 @@ SEED0 = [
 def test_frontier_predicted_one_seed_matches_hand_totals():
     df = metrics.frontier_predicted(SEED0, [R, P], [0.8, 0.9], seeds=(0, 1, 2))
     assert list(df.columns) == ["rule", "threshold", "seed", "total"]
-    det = df[df.rule != "random"].set_index(["rule", "threshold"])["total"]
+    det = df[~df.rule.str.startswith("random")].set_index(["rule", "threshold"])["total"]
     assert det[("optimal", 0.9)] == 120 and det[("optimal", 0.8)] == 90
     assert det[("pessimal", 0.9)] == 300 and det[("pessimal", 0.8)] == 230
     assert det[("scratch", 0.9)] == 300 and det[("scratch", 0.8)] == 230
@@ -118,7 +118,7 @@ def test_frontier_predicted_per_record_seed_with_fallback_and_failures():
 
 
 def test_frontier_predicted_unreached_threshold_is_nan_not_an_error():
-    df = metrics.frontier_predicted(SEED0, [R, P], [0.95], rules=("optimal",))
+    df = metrics.frontier_predicted(SEED0, [R, P], [0.95], rules=("optimal",), model="paper")
     assert len(df) == 1 and np.isnan(df.total.iloc[0])
     assert metrics.frontier_stats(df).empty
 
@@ -128,8 +128,10 @@ def test_frontier_actual_and_stats():
     df = metrics.frontier_actual(runs)
     assert df.to_dict("records")[1] == {"rule": "optimal", "threshold": 0.9, "seed": 1, "total": 140.0}
     stats = metrics.frontier_stats(df).set_index(["rule", "threshold"])
-    assert stats.loc[("optimal", 0.9)].tolist() == [120.0, 20.0, 2]
-    assert stats.loc[("scratch", 0.8)].tolist() == [300.0, 0.0, 1]  # one sample: std 0
+    assert stats.loc[("optimal", 0.9), ["mean", "std", "n"]].tolist() == [120.0, 20.0, 2]
+    assert stats.loc[("scratch", 0.8), ["mean", "std", "n", "lo", "hi"]].tolist() == [300.0, 0.0, 1, 300.0, 300.0]
+    lo, hi = stats.loc[("optimal", 0.9), ["lo", "hi"]]
+    assert 100 <= lo <= 120 <= hi <= 140  # the bootstrap interval of the mean of {100, 140}
 
 
 # --------------------------------------------------------------------------- metrics: transfer, forgetting
@@ -203,9 +205,8 @@ def test_summary_table_and_markdown():
 
 def test_analysis_modules_import_no_training_stack():
     heavy = ["stable_baselines3", "torch", "mujoco", "metaworld"]
-    code = (
-        f"import sys, skill_builder.metrics, skill_builder.figures\nprint([m for m in {heavy!r} if m in sys.modules])"
-    )
+    modules = "skill_builder.metrics, skill_builder.figures, skill_builder.report, skill_builder.costs"
+    code = f"import sys, {modules}\nprint([m for m in {heavy!r} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -334,7 +335,149 @@ def test_continual_curve_and_plot_curves(tmp_path: Path):
 
 
 def test_frontier_predicted_censors_unreached_scratch_costs_at_the_budget():
-    df = metrics.frontier_predicted(SEED0, [R, P], [0.95], rules=("optimal", "scratch"), censor=1000)
+    df = metrics.frontier_predicted(SEED0, [R, P], [0.95], rules=("optimal", "scratch"), censor=1000, model="paper")
     totals = df.set_index("rule")["total"]
     assert totals["scratch"] == 2000  # neither task reached 0.95: both cost the budget
     assert totals["optimal"] == 2000  # no transfer reached 0.95 either
+
+
+# --------------------------------------------------------------------------- interval estimates
+
+
+def runs_of(rule: str, totals: list[float], predicted: list[float] | None = None) -> list[dict]:
+    predicted = predicted or totals
+    return [
+        {**summary(rule, k, t), "totals": {"env_steps": t, "predicted": p, "rejections": 0, "wall_time": 1.0}}
+        for k, (t, p) in enumerate(zip(totals, predicted, strict=True))
+    ]
+
+
+def test_summary_table_intervals_over_seeds():
+    scratch = [1000.0, 1100, 1200, 1300, 1400, 1500, 1600, 1700, 1800, 5000]
+    optimal = [500.0, 550, 600, 650, 700, 750, 800, 850, 900, 1050]
+    runs = runs_of("scratch", scratch) + runs_of("optimal", optimal, [v / 2 for v in optimal])
+    table = metrics.summary_table(runs, threshold=0.9, reps=500).set_index("rule")
+    assert list(table.index) == ["optimal", "scratch"]
+    s, o = table.loc["scratch"], table.loc["optimal"]
+    assert s.n_seeds == 10 and s.total_mean == pytest.approx(np.mean(scratch))
+    assert s.total_iqm == pytest.approx(np.mean(sorted(scratch)[2:8]))  # the middle 50%: robust to the 5000
+    assert s.total_mean_lo < s.total_mean < s.total_mean_hi and s.total_iqm_lo <= s.total_iqm <= s.total_iqm_hi
+    assert (s.ratio_to_scratch, s.ratio_lo, s.ratio_hi) == (1.0, 1.0, 1.0) and np.isnan(s.p_fewer_than_scratch)
+    assert o.ratio_to_scratch == pytest.approx(np.mean(optimal) / np.mean(scratch))
+    assert o.ratio_lo < o.ratio_to_scratch < o.ratio_hi < 1  # the interval excludes 1
+    assert o.p_fewer_than_scratch == pytest.approx(0.99)  # of the 100 pairs of runs, only 1050 vs 1000 is worse
+    assert 0.8 < o.p_fewer_lo <= o.p_fewer_than_scratch <= o.p_fewer_hi <= 1
+    assert o.actual_over_predicted == pytest.approx(2.0) and (o.aop_lo, o.aop_hi) == (2.0, 2.0)
+    assert o.predicted_mean == pytest.approx(np.mean(optimal) / 2)
+    again = metrics.summary_table(runs, threshold=0.9, reps=500).set_index("rule")
+    pd.testing.assert_frame_equal(again, table)  # seeded: a report is reproducible
+    text = metrics.summary_markdown(table.reset_index(), figures.RULE_LABELS)
+    assert "[" in text and "2.00 [2.00, 2.00]" in text and "n/a" in text
+
+
+def test_interval_helpers_on_tiny_samples():
+    assert metrics.interval([5.0]) == (5.0, 5.0)
+    assert all(np.isnan(v) for v in metrics.interval([]))
+    assert metrics.ratio_of_means([2.0], [4.0]) == (0.5, 0.5, 0.5)
+    assert metrics.probability_fewer([1.0], [2.0]) == (1.0, 1.0, 1.0)
+    assert metrics.probability_fewer([3.0, 3.0], [3.0, 3.0])[0] == 0.5  # ties count half
+    assert metrics.iqm([1.0, 2, 3, 100]) == pytest.approx(2.5)
+
+
+def test_forward_transfer_against_the_mean_of_every_scratch_seed():
+    slow, fast = curve([0, BUDGET], [0.0, 0.0]), curve([0, 1000], [1.0, 1.0])
+    # AUC_scratch = mean(0, 1) = 0.5; the linear transfer has AUC 0.5: no gain.
+    assert metrics.forward_transfer(LINEAR, [slow, fast], BUDGET) == pytest.approx(0.0)
+    assert metrics.forward_transfer(LINEAR, [slow], BUDGET) == pytest.approx(0.5)
+    with pytest.raises(ValueError):
+        metrics.forward_transfer(LINEAR, [], BUDGET)
+
+
+def test_frontier_predicted_expected_model_prices_failures_and_censors():
+    records = [
+        rec(SCRATCH, R, 0, {"0.9": 100, "0.95": None}),
+        rec(SCRATCH, P, 0, {"0.9": 200, "0.95": 300}),
+        rec(R, P, 0, {"0.9": None, "0.95": None}),  # failed after 500 steps
+    ]
+    records[0].env_steps = 100  # stopped at 0.9: at 0.95 it counts the 100 steps it spent
+    df = metrics.frontier_predicted(records, [R, P], [0.9, 0.95], rules=("pessimal", "scratch"), model="expected")
+    got = df.set_index(["rule", "threshold"])["total"]
+    assert got[("scratch", 0.9)] == 300 and got[("scratch", 0.95)] == 400
+    assert got[("pessimal", 0.9)] == 100 + 500 + 200  # the failed transfer, then scratch
+    paper = metrics.frontier_predicted(records, [R, P], [0.95], rules=("scratch",), model="paper")
+    assert np.isnan(paper.total.iloc[0])
+
+
+def test_heatmap_with_success_probabilities(tmp_path: Path):
+    tasks = [R, P]
+    ratios = pd.DataFrame([[1.0, 1.0], [NAN, 0.5], [NAN, NAN]], index=[SCRATCH, *tasks], columns=tasks)
+    probs = pd.DataFrame([[1.0, 1.0], [NAN, 0.5], [0.0, NAN]], index=[SCRATCH, *tasks], columns=tasks)
+    result = figures.plot_ratio_heatmap(ratios, tmp_path / "heat.png", probabilities=probs)
+    image = assert_png(result)
+    row, col = result.centers[(P, R)]  # failed (p = 0): black, its p written below the centre
+    assert image[row, col, :3].max() < 0.1
+    cell_h = result.centers[(R, R)][0] - result.centers[(SCRATCH, R)][0]
+    below = image[row + cell_h // 8 : row + cell_h // 2, col - cell_h // 3 : col + cell_h // 3, :3]
+    assert below.max() > 0.4  # the grey p label
+    never = result.centers[(P, P)]
+    patch = image[never[0] : never[0] + cell_h // 2, never[1] - cell_h // 3 : never[1] + cell_h // 3, :3]
+    assert patch.max() < 0.1  # not run: no label
+
+
+def test_rule_labels_mark_the_matrix_aware_random_rule():
+    assert figures.rule_label("random_informed") == "random_informed (matrix-aware)"
+    assert figures.rule_label("random") == "random"
+    assert set(figures.RULE_COLORS) == set(metrics.DEFAULT_RULES)
+
+
+# --------------------------------------------------------------------------- the report of a store
+
+
+def _store(tmp_path: Path) -> Path:
+    from skill_builder.io import write_json
+    from skill_builder.records import run_dir
+
+    store = tmp_path / "store"
+    c = curve([100, 200, 300], [0.2, 0.6, 0.95])
+    for r in [*SEED0, rec(SCRATCH, R, 1, {"0.8": 90, "0.9": 120}), rec(P, R, 1, {"0.9": None})]:
+        write_record(run_dir(store, r.base, r.task, r.seed), r, c)
+    replaced = run_dir(store, SCRATCH, R, 0).with_name("seed0.replaced-20260101-000000")
+    write_record(replaced, rec(SCRATCH, R, 0, {"0.9": 99_999}), c)
+    for rule, totals in (("optimal", [130, 150, 140]), ("scratch", [300, 310, 320]), ("random_informed", [200])):
+        for k, total in enumerate(totals):
+            s = summary(rule, k, total)
+            s["per_task"] = {
+                R: {"base": SCRATCH, "attempts": [], "success_when_stored": 0.9, "success_at_end": 0.9},
+                P: {"base": R, "attempts": [], "success_when_stored": 0.9, "success_at_end": 0.8},
+            }
+            write_json(store / "continual" / rule / f"seed{k}" / "summary.json", s)
+    write_json(
+        store / "continual" / "optimal" / "seed0.replaced-20260101-000000" / "summary.json", summary("optimal", 0, 1)
+    )
+    return store
+
+
+def test_build_report_on_a_hand_made_store(tmp_path: Path):
+    from skill_builder.report import build_report, load_summaries, store_label
+
+    store = _store(tmp_path)
+    assert len(load_summaries(store)) == 7  # the replaced folder is skipped
+    out = tmp_path / "report"
+    written = build_report(store, out, [R, P], [0.8, 0.9], 0.9, 1000, reps=200)
+    text = (out / "summary.md").read_text()
+    assert str(tmp_path) not in text and "`store`" in text.splitlines()[0]
+    assert "99,999" not in text  # the replaced scratch run is not read
+    for name in ("pairs.csv", "expected.csv", "costs.csv", "counts.csv", "summary_table.csv"):
+        assert (out / name).exists(), name
+    pairs = pd.read_csv(out / "pairs.csv").set_index(["base", "target"])
+    assert pairs.loc[(P, R), "attempts"] == 2 and pairs.loc[(P, R), "p"] == 0.5
+    table = pd.read_csv(out / "summary_table.csv").set_index("rule")
+    assert list(table.index) == ["optimal", "random_informed", "scratch"]
+    assert table.loc["optimal", "ratio_to_scratch"] == pytest.approx(140 / 310)
+    assert "random_informed (matrix-aware)" in text and "P(fewer steps than scratch)" in text
+    assert "cap 1 x scratch" in text
+    for key in ("heatmap", "trees", "frontier", "summary"):
+        assert Path(written[key]).exists()
+    frontier = pd.read_csv(out / "frontier_predicted.csv")
+    assert set(frontier.rule) == set(metrics.DEFAULT_RULES)
+    assert store_label(Path("/nowhere/else/my-store")) == "my-store"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -12,8 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from skill_builder.costs import cap_records, edge_costs
 from skill_builder.curriculum import RULES, Curriculum, plan, validate_matrix
 from skill_builder.errors import UserError
+from skill_builder.records import RunRecord
 from skill_builder.tasks import SCRATCH
 
 NAN = math.nan
@@ -50,8 +53,10 @@ def edge_ok(C: pd.DataFrame, base: str, target: str, removed=frozenset()) -> boo
     return base != target and base in C.index and not math.isnan(C.at[base, target]) and (base, target) not in removed
 
 
-def assert_valid(cur: Curriculum, C: pd.DataFrame, removed=frozenset(), learned=None) -> None:
-    """A tree rooted at scratch over exactly the matrix's tasks, consistent in every field."""
+def assert_valid(cur: Curriculum, C: pd.DataFrame, removed=frozenset(), learned=None, blind=False) -> None:
+    """A tree rooted at scratch over exactly the matrix's tasks, consistent in every field.
+    `blind` (the `random` rule): any edge not removed may be chosen; one without a weight counts
+    at its target's scratch weight."""
     learned = learned or {}
     tasks = list(C.columns)
     assert sorted(cur.parent) == sorted(tasks)
@@ -63,15 +68,24 @@ def assert_valid(cur: Curriculum, C: pd.DataFrame, removed=frozenset(), learned=
         seen.add(task)
     assert cur.order[: len(learned)] == list(learned)
     assert [(b, t) for b, t, _ in cur.edges] == [(cur.parent[t], t) for t in cur.order]
-    total = 0.0
+    total, unmeasured = 0.0, 0
     for base, target, cost in cur.edges:
         if target in learned:
             assert base == learned[target]
             continue
-        assert edge_ok(C, base, target, removed), f"chose unusable edge {base} -> {target}"
-        assert cost == C.at[base, target]
-        total += cost
+        if blind:
+            assert base != target and (base, target) not in removed, f"chose removed edge {base} -> {target}"
+        else:
+            assert edge_ok(C, base, target, removed), f"chose unusable edge {base} -> {target}"
+        if base in C.index and not math.isnan(C.at[base, target]):
+            assert cost == C.at[base, target]
+            total += cost
+        else:
+            assert math.isnan(cost)
+            total += C.at[SCRATCH, target]
+            unmeasured += 1
     assert cur.predicted_cost == pytest.approx(total)
+    assert cur.unmeasured == unmeasured
     assert cur.learned == list(learned)
 
 
@@ -155,9 +169,11 @@ def test_random_matrices_match_exhaustive_search(seed):
     assert worst.predicted_cost == hi
     assert worst.predicted_cost >= best.predicted_cost
     for s in range(3):
-        cur = plan(C, "random", seed=s)
-        assert_valid(cur, C)
-        assert lo <= cur.predicted_cost <= hi
+        for rule in ("random", "random_informed"):
+            cur = plan(C, rule, seed=s)
+            assert_valid(cur, C, blind=rule == "random")
+            # an unmeasured edge is priced as its scratch edge: still the cost of some valid tree
+            assert lo <= cur.predicted_cost <= hi
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -178,7 +194,8 @@ def test_replanning_matches_exhaustive_search(seed):
         assert_valid(cur, C, removed, learned)
         assert cur.predicted_cost == expected
     for s in range(3):
-        assert_valid(plan(C, "random", s, learned=learned, removed=removed), C, removed, learned)
+        assert_valid(plan(C, "random", s, learned=learned, removed=removed), C, removed, learned, blind=True)
+        assert_valid(plan(C, "random_informed", s, learned=learned, removed=removed), C, removed, learned)
     assert_valid(plan(C, "scratch", learned=learned, removed=removed), C, removed, learned)
 
 
@@ -189,7 +206,7 @@ def test_nan_edges_never_chosen():
         {SCRATCH: {"a": 50, "b": 50, "c": 50}, "a": {"b": NAN, "c": 10}, "b": {"a": NAN, "c": NAN}},
         tasks,
     )
-    for rule in RULES:
+    for rule in (r for r in RULES if r != "random"):
         for seed in range(10):
             cur = plan(C, rule, seed)
             assert_valid(cur, C)
@@ -198,28 +215,47 @@ def test_nan_edges_never_chosen():
             assert cur.parent["a"] == SCRATCH
 
 
+def test_blind_random_ignores_the_matrix_but_not_failed_attempts():
+    # The paper's random rule: a uniformly random earlier base, whatever the matrix says.
+    tasks = ["a", "b", "c"]
+    C = matrix({SCRATCH: {"a": 50, "b": 50, "c": 50}, "a": {"c": 10}}, tasks)
+    plans = [plan(C, "random", seed) for seed in range(60)]
+    for cur in plans:
+        assert_valid(cur, C, blind=True)
+    chosen = {(cur.parent[t], t) for cur in plans for t in tasks}
+    assert ("b", "a") in chosen and ("c", "b") in chosen  # edges the matrix has no weight for
+    unmeasured = next(cur for cur in plans if cur.unmeasured)
+    assert unmeasured.to_dict()["unmeasured"] == unmeasured.unmeasured
+    assert Curriculum.from_dict(unmeasured.to_dict()).to_dict() == unmeasured.to_dict()
+    removed = {("a", "b"), ("c", "b"), ("b", "a")}
+    for seed in range(60):
+        cur = plan(C, "random", seed, removed=removed)
+        assert_valid(cur, C, removed, blind=True)
+
+
 def test_task_with_only_scratch_edge_gets_scratch():
     C = matrix({SCRATCH: {"a": 5, "b": 7}, "b": {"a": 1}}, ["a", "b"])
-    for rule in ("optimal", "pessimal", "random"):
+    for rule in ("optimal", "pessimal", "random_informed"):
         assert plan(C, rule, 0).parent["b"] == SCRATCH
 
 
-def test_random_is_reproducible_and_varies():
+@pytest.mark.parametrize("rule", ["random", "random_informed"])
+def test_random_is_reproducible_and_varies(rule):
     C = random_matrix(np.random.default_rng(7), n=5, nan_p=0.1)
-    runs = [plan(C, "random", seed=s) for s in range(20)]
+    runs = [plan(C, rule, seed=s) for s in range(20)]
     for s, cur in enumerate(runs):
-        assert_valid(cur, C)
-        again = plan(C, "random", seed=s)
-        assert (again.parent, again.order, again.edges) == (cur.parent, cur.order, cur.edges)
+        assert_valid(cur, C, blind=rule == "random")
+        again = plan(C, rule, seed=s)
+        assert again.to_dict() == cur.to_dict()
     assert len({tuple(sorted(c.parent.items())) for c in runs}) > 1
 
 
-def test_random_only_uses_usable_edges():
+def test_random_informed_only_uses_usable_edges():
     C = random_matrix(np.random.default_rng(3), n=5, nan_p=0.5)
     removed = {(b, t) for b in C.columns for t in C.columns if edge_ok(C, b, t)}
     removed = set(sorted(removed)[::2])
     for s in range(30):
-        assert_valid(plan(C, "random", s, removed=removed), C, removed)
+        assert_valid(plan(C, "random_informed", s, removed=removed), C, removed)
 
 
 def test_scratch_rule():
@@ -272,7 +308,7 @@ def test_learned_tasks_keep_parents_and_serve_as_bases():
     learned = {"a": SCRATCH, "b": "a"}
     for rule in RULES:
         cur = plan(C, rule, seed=0, learned=learned)
-        assert_valid(cur, C, learned=learned)
+        assert_valid(cur, C, learned=learned, blind=rule == "random")
         assert cur.order[:2] == ["a", "b"]
         assert cur.parent["a"] == SCRATCH and cur.parent["b"] == "a"
     best = plan(C, "optimal", learned=learned)
@@ -395,3 +431,118 @@ def test_module_imports_no_heavy_dependencies():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+# --------------------------------------------------------------------------- planning on priced records
+
+
+def run(base: str, target: str, seed: int, steps: float, reached: bool, outcome: str = "rejected") -> RunRecord:
+    """A hand-made run record: reached the threshold at `steps`, or spent `steps` and failed."""
+    return RunRecord(
+        task=target,
+        base=base,
+        seed=seed,
+        outcome="success" if reached else outcome,
+        cost=int(steps) if reached else None,
+        env_steps=int(steps),
+        threshold=0.9,
+        threshold_steps={"0.9": int(steps) if reached else None},
+    )
+
+
+def test_pessimal_under_priced_failures_walks_into_failing_edges():
+    # Every successful transfer is cheaper than scratch; b -> a failed after 900 steps. The paper's
+    # pessimal can only be all-scratch; priced, the failure costs 900 + 1000 > 1000, so pessimal takes it.
+    records = [
+        run(SCRATCH, "a", 0, 1000, True),
+        run(SCRATCH, "b", 0, 1000, True),
+        run("a", "b", 0, 300, True),
+        run("b", "a", 0, 900, False),
+    ]
+    paper = edge_costs(records, ["a", "b"], "paper")
+    expected = edge_costs(records, ["a", "b"], "expected")
+    assert set(plan(paper, "pessimal").parent.values()) == {SCRATCH}
+    worst = plan(expected, "pessimal")
+    assert worst.parent == {"b": SCRATCH, "a": "b"} and worst.predicted_cost == 1000 + 1900
+    assert plan(expected, "optimal").parent == {"a": SCRATCH, "b": "a"}
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_pessimal_contains_failing_edges_when_the_matrix_has_them(seed):
+    rng = np.random.default_rng(500 + seed)
+    tasks = [f"t{i}" for i in range(4)]
+    records = [run(SCRATCH, t, 0, rng.uniform(1000, 5000), True) for t in tasks]
+    failing = set()
+    for b in tasks:
+        for t in tasks:
+            if b != t:
+                reached = rng.random() < 0.6
+                records.append(run(b, t, 0, rng.uniform(100, 900), reached))
+                if not reached:
+                    failing.add((b, t))
+    weights = edge_costs(records, tasks, "expected")
+    worst = plan(weights, "pessimal")
+    assert_valid(worst, weights)
+    chosen = {(worst.parent[t], t) for t in tasks}
+    if failing:  # a failure costs its steps plus scratch: more than any edge of a tree without one
+        assert chosen & failing
+    assert worst.predicted_cost == pytest.approx(exhaustive(weights)[1])
+
+
+def sampled_records(rng: np.random.Generator, n: int) -> tuple[list[str], list[RunRecord]]:
+    """One scratch sample per task and one transfer sample per ordered pair (diagonal included):
+    successes and failures whose steps reach well past the scratch cost, so caps bite."""
+    tasks = [f"t{i}" for i in range(n)]
+    records = [run(SCRATCH, t, 0, rng.uniform(1000, 4000), True) for t in tasks]
+    for b in tasks:
+        for t in tasks:
+            reached = rng.random() < 0.6
+            outcome = "rejected" if rng.random() < 0.5 else "budget"
+            records.append(run(b, t, 0, rng.uniform(50, 9000), reached, outcome))
+    return tasks, records
+
+
+@pytest.mark.parametrize("model", ["expected", "paper"])
+def test_capping_transfers_at_the_scratch_cost_never_changes_the_optimum(model):
+    rng = np.random.default_rng(2021)
+    changed_pessimal = 0
+    for _ in range(200):
+        tasks, records = sampled_records(rng, int(rng.integers(3, 6)))
+        factor = float(rng.choice([1.0, rng.uniform(1.0, 3.0)]))
+        capped = cap_records(records, factor)
+        assert sum(r.outcome == "capped" for r in capped) > 0 or factor > 1
+        before = edge_costs(records, tasks, model)
+        after = edge_costs(capped, tasks, model)
+        assert plan(after, "optimal").parent == plan(before, "optimal").parent
+        changed_pessimal += plan(after, "pessimal").parent != plan(before, "pessimal").parent
+    assert changed_pessimal > 0  # the cap does change what it may change: the maximum tree
+
+
+# --------------------------------------------------------------------------- config
+
+
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    from skill_builder.config import PROJECT_ROOT, register
+
+    register()
+    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=[*overrides, "store=/tmp/x"])
+
+
+def test_config_rules_cost_model_and_batch_size_checks():
+    from skill_builder import config, metrics, validate
+
+    assert config.RULES is RULES and metrics.DEFAULT_RULES is RULES
+    for rule in RULES:
+        cfg = _compose([f"curriculum={rule}"])
+        assert cfg.curriculum.rule == rule and cfg.curriculum.cost_model == "expected"
+        validate.validate(cfg)
+    validate.validate(_compose(["curriculum.cost_model=paper"]))
+    with pytest.raises(UserError, match=re.escape("unknown curriculum.cost_model 'mean'; allowed: expected, paper")):
+        validate.validate(_compose(["curriculum.cost_model=mean"]))
+    with pytest.raises(
+        UserError, match=re.escape("ppo.batch_size=300 does not divide the rollout size n_envs*n_steps=1000")
+    ):
+        validate.validate(_compose(["ppo.batch_size=300"]))

@@ -57,3 +57,25 @@ def test_frozen_goal_stays_fixed() -> None:
     env = MetaWorldTask("reach-v3", seed=0, goal_index=3)
     seen = {tuple(np.round(env.reset()[0][36:39], 6)) for _ in range(4)}
     assert len(seen) == 1
+
+
+def test_seeds_give_independent_goal_streams_after_ppo_seeding() -> None:
+    """PPO(seed=s) reseeds env i with s + i; no two (seed, env) pairs may share a goal stream."""
+    from skill_builder.config import PPOConfig
+    from skill_builder.envs import make_vec_env
+    from skill_builder.training import build_model
+
+    ppo = PPOConfig(policy_net=[8], value_net=[8])
+    streams = {}
+    for seed in (0, 1, 2):
+        venv = make_vec_env("reach-v3", seed, ppo.n_envs)
+        build_model(ppo, venv, seed)  # calls set_random_seed(seed) on venv, as training does
+        venv.reset()
+        draws = [venv.get_attr("goal")]
+        for _ in range(5):
+            venv.env_method("reset")
+            draws.append(venv.get_attr("goal"))
+        for i in range(ppo.n_envs):
+            streams[(seed, i)] = tuple(d[i] for d in draws)
+        venv.close()
+    assert len(set(streams.values())) == len(streams), streams

@@ -13,6 +13,7 @@ from skill_builder.config import PPOConfig
 from skill_builder.envs import env_factories
 from skill_builder.io import file_sha256
 from skill_builder.records import read_record, run_dir, write_record
+from skill_builder.rejection import Reference, RejectionRule, replay
 from skill_builder.training import build_model
 from skill_builder.warmup import mc_returns, warm_up_value_function
 
@@ -43,6 +44,12 @@ def test_warmup_fits_value_and_leaves_policy_bit_identical() -> None:
     assert stats.explained_variance_after > max(stats.explained_variance_before, 0.5)
 
 
+def _reference(steps, returns, episodes=None) -> Reference:
+    frame = pd.DataFrame({"env_steps": steps, "mean_return": returns})
+    frame["episodes"] = episodes if episodes is not None else [100] * len(steps)
+    return Reference.from_curves([frame])
+
+
 def _feed(
     reject: RejectIfBehindScratch, curve: RecordLearningCurve, model, returns: list[float], every: int
 ) -> int | None:
@@ -55,7 +62,7 @@ def _feed(
             cb.update_locals({"infos": infos})
         curve.on_step()
         if not reject.on_step():
-            return reject.rejected_at
+            return reject.rule.rejected_at
     return None
 
 
@@ -67,20 +74,47 @@ def small_model():
 
 
 def test_rejection_triggers_when_behind_shifted_scratch_curve(small_model) -> None:
-    scratch = pd.DataFrame({"env_steps": [1000, 2000, 3000, 4000, 5000], "mean_return": [10, 20, 30, 40, 50]})
+    ref = _reference([1000, 2000, 3000, 4000, 5000], [10, 20, 30, 40, 50])
     curve = RecordLearningCurve(window=1)
-    reject = RejectIfBehindScratch(curve, scratch["env_steps"], scratch["mean_return"], offset=2000)
+    reject = RejectIfBehindScratch(curve, RejectionRule(ref, offset=2000, window=1, margin=0.0, patience=1))
     # transfer returns flat at 25: at t=4000 the reference is scratch(2000)=20 (ok), at t=5000 it is 30
     assert _feed(reject, curve, small_model, [25, 25, 25, 25, 25, 25], every=1000) == 5000
-    assert reject.reference == pytest.approx(30)
+    assert reject.rule.last["reference"] == pytest.approx(30) and reject.rule.last["value"] == 25
 
 
 def test_rejection_never_triggers_before_offset_or_when_keeping_up(small_model) -> None:
-    scratch = pd.DataFrame({"env_steps": [1000, 2000, 3000, 4000], "mean_return": [10, 20, 30, 40]})
+    ref = _reference([1000, 2000, 3000, 4000], [10, 20, 30, 40])
     curve = RecordLearningCurve(window=1)
-    reject = RejectIfBehindScratch(curve, scratch["env_steps"], scratch["mean_return"], offset=3000)
+    reject = RejectIfBehindScratch(curve, RejectionRule(ref, offset=3000, window=1, margin=0.0, patience=1))
     # far below scratch early on, but nothing is compared before t = offset; then keeps up
     assert _feed(reject, curve, small_model, [0, 0, 11, 21, 31, 41, 41], every=1000) is None
+
+
+def test_rejection_margin_and_patience() -> None:
+    ref = _reference([0, 10_000], [100, 100])
+    # 95 is within a 10% margin of 100: never below
+    rule = replay(RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2), _curve([95] * 5))
+    assert rule.rejected_at is None and rule.checks == 5
+    # 80 twice in a row rejects at the second; an 80 followed by a 95 resets the count
+    assert replay(RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2), _curve([80, 80, 95])).rejected_at == 2
+    rule = replay(RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2), _curve([80, 95, 80, 95]))
+    assert rule.rejected_at is None and rule.below == 0
+    # a clear collapse (return near 0) is still rejected
+    assert replay(RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2), _curve([2, 2])).rejected_at == 2
+
+
+def test_rejection_waits_for_full_windows() -> None:
+    # the transfer's own window must be full, and the reference must rest on a full window
+    ref = _reference([0, 3, 10], [100, 100, 100], episodes=[0, 10, 40])
+    rule = RejectionRule(ref, offset=0, window=40, margin=0.1, patience=1)
+    assert not rule.check(5, 0.0, window_full=False)
+    assert not rule.check(5, 0.0, window_full=True) and rule.checks == 0  # reference has 10 episodes at 5
+    assert rule.check(10, 0.0, window_full=True) and rule.checks == 1
+
+
+def _curve(returns: list[float]) -> pd.DataFrame:
+    n = len(returns)
+    return pd.DataFrame({"env_steps": range(1, n + 1), "mean_return": returns, "window_full": [True] * n})
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +165,8 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
     directory = run_dir(trained_store, "scratch", "drawer-close-v3", 1)
     record = read_record(run_dir(trained_store, "scratch", "drawer-close-v3", 0))
     record.seed = 1
-    write_record(directory, record, pd.DataFrame({"env_steps": [1000, 2000], "mean_return": [1e9, 1e9]}))
+    fake = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [100, 200], "mean_return": [1e9, 1e9]})
+    write_record(directory, record, fake)
     result = cli(
         "mode=transfer",
         "base=reach-v3",
@@ -139,12 +174,15 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
         *TINY,
         "seed=2",
         "transfer.base_seed=0",
+        "transfer.rejection_patience=2",
         f"store={trained_store}",
     )
     assert result.returncode == 0, result.stderr
     rejected = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 2))
     assert rejected.outcome == "rejected" and rejected.cost is None
-    assert rejected.rejected_at == 2000  # the first curve row at t >= offset (1000) with episodes
+    # after the 1000 warm-up steps, the window (4 episodes) is full at 3000; patience 2 rejects at 4000
+    assert rejected.rejected_at == 4000 and rejected.rejection["checks"] == 2
+    assert rejected.rejection["last_check"]["reference"] > 1e8  # the mean of the fake curve and seed 0
 
 
 def test_missing_base_skill_names_the_command(store) -> None:

@@ -1,0 +1,5 @@
+defaults:
+  - curriculum_schema
+
+# Matrix-aware random: like `random`, but each base only among the edges the matrix has a weight for.
+rule: random_informed
