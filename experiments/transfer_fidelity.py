@@ -231,7 +231,71 @@ def report(out: Path, variants: list[tuple[str, str]], tasks: list[str], jump: p
             index=["pair", "seed"], columns=["obs_norm", "update"], values="cell", aggfunc="first"
         ).to_string()
     )
+    grid = replay_grid(out, variants, tasks)
+    grid.to_csv(out / "rejection_grid.csv", index=False)
+    print(
+        "\nrejection settings replayed on the recorded curves (mean over variants; per variant in rejection_grid.csv):"
+    )
+    print(
+        grid.groupby(["margin", "patience"])[["accepted", "lost_successes", "collapses_rejected", "mean_A_expected"]]
+        .mean()
+        .reset_index()
+        .to_string(index=False, float_format=lambda v: f"{v:.3f}")
+    )
     (out / "summary.json").write_text(json.dumps(summary.to_dict(orient="records"), indent=1, default=float))
+
+
+def replay_grid(out: Path, variants: list[tuple[str, str]], tasks: list[str]) -> pd.DataFrame:
+    """Every (margin, patience) replayed on every recorded transfer curve: a run the rule rejects
+    before its success step becomes a failure at the rejection step."""
+    from skill_builder.records import read_curve, read_record
+    from skill_builder.rejection import Reference, RejectionRule, replay
+
+    rows = []
+    for clone, update in variants:
+        store = out / f"{clone}-{update}"
+        refs, scratch = {}, {}
+        for task in tasks:
+            dirs = [p.parent for p in (store / "runs" / f"scratch__{task}").glob("seed*/record.json")]
+            refs[task] = Reference.from_curves([read_curve(d) for d in dirs])
+            recs = [read_record(d) for d in dirs]
+            scratch[task] = float(np.mean([r.cost if r.cost is not None else r.env_steps for r in recs]))
+        runs = []
+        for path in sorted(store.glob("runs/*/seed*/record.json")):
+            r = read_record(path.parent)
+            if r.base != "scratch":
+                runs.append((r, read_curve(path.parent)))
+        for margin, patience in itertools.product([0.0, 0.05, 0.1, 0.2, 0.3], [1, 2, 3, 5]):
+            a_exp, accepted, lost, coll, coll_rej = [], 0, 0, 0, 0
+            for r, curve in runs:
+                budget = r.config["budget"]
+                rule = RejectionRule(
+                    refs[r.task], budget["rejection_offset"], budget["success_window"], margin, patience
+                )
+                at = replay(rule, curve[curve["env_steps"] <= (r.cost or r.env_steps)]).rejected_at
+                rejected = at is not None
+                success = r.cost is not None and not rejected
+                accepted += success
+                lost += r.cost is not None and rejected
+                coll += bool(r.collapsed)
+                coll_rej += bool(r.collapsed) and rejected
+                spent = r.cost if success else (at if rejected else r.env_steps) + scratch[r.task]
+                a_exp.append(spent / scratch[r.task])
+            rows.append(
+                {
+                    "obs_norm": clone,
+                    "update": update,
+                    "margin": margin,
+                    "patience": patience,
+                    "runs": len(runs),
+                    "accepted": accepted,
+                    "lost_successes": lost,
+                    "collapses": coll,
+                    "collapses_rejected": coll_rej,
+                    "mean_A_expected": float(np.mean(a_exp)) if a_exp else np.nan,
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 if __name__ == "__main__":

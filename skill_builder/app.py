@@ -289,7 +289,9 @@ def mode_continual(cfg: DictConfig) -> None:
     root = continual_dir(settings.store, rule, cfg.seed)
 
     def job(tracker: Tracker) -> Any:
-        summary = run_continual(settings, costs, rule, cfg.seed, plan_seed, evaluation, tracker)
+        summary = run_continual(
+            settings, costs, rule, cfg.seed, plan_seed, evaluation, tracker, cost_model=cfg.curriculum.cost_model
+        )
         tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
         return summary, _continual_figures(summary, root, tracker)
 
@@ -317,6 +319,7 @@ def mode_continual(cfg: DictConfig) -> None:
         list(cfg.budget.frontier),
         cfg.budget.threshold,
         cfg.budget.max_steps,
+        cost_model=cfg.curriculum.cost_model,
     )
     print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
 
@@ -341,7 +344,13 @@ def mode_report(cfg: DictConfig) -> None:
     store = Path(cfg.store)
     out = store / "report"
     written = build_report(
-        store, out, list(cfg.task_set.tasks), list(cfg.budget.frontier), cfg.budget.threshold, cfg.budget.max_steps
+        store,
+        out,
+        list(cfg.task_set.tasks),
+        list(cfg.budget.frontier),
+        cfg.budget.threshold,
+        cfg.budget.max_steps,
+        cost_model=cfg.curriculum.cost_model,
     )
 
     def job(tracker: Tracker) -> None:

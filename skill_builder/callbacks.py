@@ -144,6 +144,18 @@ class RejectIfBehindScratch(BaseCallback):
         return True
 
 
+class StopAtCap(BaseCallback):
+    """Stop a transfer that has spent `cap` env steps without reaching `threshold` (a capped
+    transfer is censored: it would have cost more than learning the target from scratch)."""
+
+    def __init__(self, curve: RecordLearningCurve, cap: int, threshold: float):
+        super().__init__()
+        self.curve, self.cap, self.threshold = curve, int(cap), float(threshold)
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.cap or self.curve.reached.get(self.threshold) is not None
+
+
 class SaveSnapshots(BaseCallback):
     """Hand the model to `save(threshold, model)` the first time the curve reaches each of its
     thresholds, so later runs can start from the skill as it was at that threshold."""

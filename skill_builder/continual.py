@@ -147,14 +147,22 @@ def run_continual(
     plan_seed: int | None = None,
     evaluation: EvalConfig | None = None,
     tracker: Any = None,
+    cost_model: str = "expected",
 ) -> dict[str, Any]:
-    """Learn every task of `settings.tasks` continually; write and return summary.json."""
+    """Learn every task of `settings.tasks` continually; write and return summary.json.
+    `cost_model` names how `costs` priced the edges (kept in the summary)."""
     tasks = settings.tasks
     root = continual_dir(settings.store, rule, seed)
     summary_path = root / "summary.json"
     if summary_path.exists() and not settings.force:
+        done = read_json(summary_path)
+        if done.get("cost_model", "paper") != cost_model:
+            raise UserError(
+                f"{root} was planned with curriculum.cost_model={done.get('cost_model', 'paper')}, not {cost_model}; "
+                "use another store= or force=true to run it again"
+            )
         log.info("continual run %s already finished; force=true to run it again", root)
-        return read_json(summary_path)
+        return done
     if settings.force and root.exists():
         root.rename(root.with_name(f"{root.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}"))
     if rule != "scratch":
@@ -243,6 +251,7 @@ def run_continual(
         "rule": rule,
         "seed": seed,
         "plan_seed": plan_seed,
+        "cost_model": cost_model,
         "threshold": settings.budget.threshold,
         "tasks": tasks,
         "order": list(learned),
@@ -250,6 +259,7 @@ def run_continual(
         "totals": {
             "env_steps": total,
             "predicted": initial.predicted_cost,
+            "unmeasured_edges": initial.unmeasured,
             "scratch": scratch_total,
             "rejections": sum(a["outcome"] == "rejected" for v in attempts.values() for a in v),
             "failed_attempts": sum(a["outcome"] != "success" for v in attempts.values() for a in v),

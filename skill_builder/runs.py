@@ -251,6 +251,12 @@ def ensure_matrix(
         stages.append([(b, t, s) for s in seeds for b in settings.tasks for t in settings.tasks])
     for stage in stages:
         todo = [job for job in stage if not (run_dir(settings.store, *job) / "record.json").exists() or settings.force]
+        if stage is not stages[0] and not settings.transfer.allow_failed_base:
+            failed = {(b, s) for b, _, s in todo if not _reached(settings, b, s)}
+            for b, s in sorted(failed):
+                log.warning("base %s seed %d never reached the threshold: its transfers are not run", b, s)
+            todo = [job for job in todo if (job[0], job[2]) not in failed]
+            stage = [job for job in stage if (job[0], job[2]) not in failed]
         if jobs > 1 and len(todo) > 1:
             from joblib import Parallel, delayed
 
@@ -261,6 +267,13 @@ def ensure_matrix(
     records, _ = load_records(settings.store)
     costs, _ = cost_matrix(records, settings.tasks)
     return costs
+
+
+def _reached(settings: Settings, task: str, seed: int) -> bool:
+    directory = run_dir(settings.store, SCRATCH, task, seed)
+    if not (directory / "record.json").exists():
+        return False
+    return threshold_skill(read_record(directory), settings.budget.threshold) is not None
 
 
 def _matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> None:

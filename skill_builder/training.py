@@ -24,6 +24,7 @@ from .callbacks import (
     RejectIfBehindScratch,
     SaveCheckpoint,
     SaveSnapshots,
+    StopAtCap,
     StopTrainingOnSuccessRate,
 )
 from .config import BudgetConfig, EnvConfig, PPOConfig, TransferConfig
@@ -53,7 +54,7 @@ class RunSpec:
     base_seed: int | None = None  # the seed of the base skill (transfers)
     scratch_reference: Reference | None = None  # the target's from-scratch curve, for rejection
     random_return: float | None = None  # a uniformly random policy's mean return on the task
-    cap_steps: int | None = None  # stop a transfer here (censored as `capped`)
+    cap_steps: int | None = None  # stop a transfer here unless it reached the threshold (`capped`)
     save_skill: str = "always"  # always | success | never
     progress_every: int = 20_000
     config: dict[str, Any] = field(default_factory=dict)
@@ -185,8 +186,7 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
     callbacks, reject = _callbacks(spec, curve, stop_at, save_checkpoint, snapshots, start, tracker)
     held["reject"] = reject
     model = start.model
-    limit = min(budget.max_steps, spec.cap_steps or budget.max_steps)
-    remaining = limit - int(model.num_timesteps)
+    remaining = budget.max_steps - int(model.num_timesteps)
     if remaining > 0 and not _already_stopped(curve, stop_at):
         # reset_num_timesteps=False keeps warm-up (and pre-resume) steps on the run's step axis
         model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), reset_num_timesteps=False)
@@ -375,6 +375,8 @@ def _callbacks(
             rule.below = int(start.checkpoint["rejection"]["below"])
         reject = RejectIfBehindScratch(curve, rule)
         callbacks.append(reject)
+    if spec.cap_steps is not None:
+        callbacks.append(StopAtCap(curve, spec.cap_steps, budget.threshold))
     if tracker is not None:
         callbacks.append(LogToTracker(curve, tracker))
     return callbacks, reject
@@ -392,7 +394,7 @@ def _record(
         outcome = "success"
     elif reject is not None and reject.rule.rejected_at is not None:
         outcome = "rejected"
-    elif spec.cap_steps is not None and env_steps >= spec.cap_steps and spec.cap_steps < budget.max_steps:
+    elif spec.cap_steps is not None and spec.cap_steps <= env_steps < budget.max_steps:
         outcome = "capped"
     else:
         outcome = "budget"

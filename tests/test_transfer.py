@@ -196,3 +196,46 @@ def test_missing_base_skill_names_the_command(store) -> None:
 def test_missing_scratch_record_is_a_clear_error(trained_store) -> None:
     result = cli("mode=transfer", "base=reach-v3", "target=push-v3", *TINY, f"store={trained_store}")
     assert result.returncode == 2 and "transfer.rejection=false" in result.stderr
+
+
+def test_failed_base_is_refused_unless_allowed(trained_store) -> None:
+    before = snapshot(trained_store)
+    result = cli(
+        "mode=transfer",
+        "base=reach-v3",
+        "target=drawer-close-v3",
+        *TINY,
+        "seed=3",
+        "transfer.allow_failed_base=false",
+        f"store={trained_store}",
+    )
+    assert result.returncode == 2
+    assert "never reached the threshold" in result.stderr and "allow_failed_base" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and snapshot(trained_store) == before
+
+
+def test_capped_transfer_stops_at_the_target_scratch_cost(trained_store) -> None:
+    # a second reach-v3 scratch seed that reached the threshold at 2,000 steps: the censored
+    # scratch mean is (5,000 + 2,000) / 2 = 3,500, and the cap stops the transfer there
+    record = read_record(run_dir(trained_store, "scratch", "reach-v3", 0))
+    record.seed, record.cost, record.env_steps, record.outcome = 1, 2000, 2000, "success"
+    curve = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [2, 4], "mean_return": [0.0, 0.0]})
+    write_record(run_dir(trained_store, "scratch", "reach-v3", 1), record, curve)
+    result = cli(
+        "mode=transfer",
+        "base=drawer-close-v3",
+        "target=reach-v3",
+        *TINY,
+        "seed=4",
+        "transfer.base_seed=0",
+        "transfer.rejection=false",
+        "transfer.cap=scratch",
+        f"store={trained_store}",
+    )
+    assert result.returncode == 0, result.stderr
+    capped = read_record(run_dir(trained_store, "drawer-close-v3", "reach-v3", 4))
+    assert capped.outcome == "capped" and capped.cap_steps == 3500 and capped.env_steps == 3500
+    # the jumpstart of the clone and the collapse check are in every transfer record
+    assert capped.jumpstart["episodes"] == 2 and 0.0 <= capped.jumpstart["success_rate"] <= 1.0
+    assert capped.random_return > 0 and isinstance(capped.collapsed, bool)  # first full window at 3,000
+    assert capped.inputs["near_constant"] > 0 and capped.base_seed == 0
