@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One entry point that installs what it needs, then runs. Needs only Python 3.11 and pip.
 #   bash dev.sh demo [overrides]   the main job (the whole method on the demo preset)
-#   bash dev.sh test [pytest args] the default test suite (add "-m slow" for the long tests)
+#   bash dev.sh test [pytest args] the default test suite, in parallel (add "-m slow" for the long tests;
+#                                  TEST_WORKERS=N for N workers, TEST_WORKERS=0 for one process)
 #   bash dev.sh install | lint | bench | study
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -24,7 +25,8 @@ cmd=${1:-demo}
 case "$cmd" in
   install) ensure ;;
   demo) ensure; exec "$PY" -m skill_builder "$@" ;;
-  test) ensure; exec "$PY" -m pytest -q "$@" ;;
+  # the default suite on TEST_WORKERS parallel workers (pytest-xdist; 2 = this machine's cores)
+  test) ensure; exec "$PY" -m pytest -q -n "${TEST_WORKERS:-2}" --dist worksteal "$@" ;;
   lint) ensure; "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check . ;;
   bench) ensure; exec "$PY" experiments/bench.py "$@" ;;
   study) ensure; exec bash experiments/study_small.sh "$@" ;;

@@ -11,6 +11,8 @@ skills of `--store` through symlinks.
 
     python experiments/transfer_fidelity.py --store outputs/fidelity/store --jobs 2
     python experiments/transfer_fidelity.py --store outputs/fidelity/store --report-only
+    python experiments/transfer_fidelity.py --store results/transfer_fidelity/store \
+        --out results/transfer_fidelity/variants --report-only     # the committed records
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def variant_store(out: Path, source: Path, clone: str, update: str, tasks: list[
     """A store for one variant that sees the source store's scratch runs and skills."""
     store = out / f"{clone}-{update}"
     (store / "runs").mkdir(parents=True, exist_ok=True)
-    if not (store / "skills").exists():
+    if not (store / "skills").exists() and (source / "skills").exists():
         (store / "skills").symlink_to((source / "skills").resolve())
     for task in tasks:
         link = store / "runs" / f"scratch__{task}"
@@ -152,7 +154,8 @@ def main() -> None:
                     }
                 )
         pd.DataFrame(rows).to_csv(jump_path, index=False)
-    report(out, variants, args.tasks, pd.read_csv(jump_path))
+    done = [v for v in variants if (out / f"{v[0]}-{v[1]}").exists()]
+    report(out, done, args.tasks, pd.read_csv(jump_path))
 
 
 def load_runs(out: Path, variants: list[tuple[str, str]], tasks: list[str]) -> pd.DataFrame:

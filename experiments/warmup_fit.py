@@ -319,7 +319,7 @@ def run_pair(store: Path, base: str, target: str, seed: int, steps: int, methods
 
     before_test = evaluate(policy, test)[1]
     for name, how, method in todo:
-        if methods and not any(m in name for m in methods):
+        if methods and name not in methods:
             continue
         reset_critic()
         th.manual_seed(0)
@@ -406,7 +406,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--targets", nargs="+", default=list(DEFAULT_TARGETS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--steps", type=int, default=4000, help="env steps per batch")
-    parser.add_argument("--methods", nargs="*", help="only methods whose name contains one of these")
+    parser.add_argument("--methods", nargs="*", help="only these methods (names as printed)")
     parser.add_argument("--out", type=Path, default=PROJECT_ROOT / "outputs" / "warmup_fit.json")
     args = parser.parse_args(argv)
     from skill_builder.skills import SkillLibrary

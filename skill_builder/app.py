@@ -274,15 +274,32 @@ def mode_plan(cfg: DictConfig) -> None:
 
 
 def mode_continual(cfg: DictConfig) -> None:
-    """Learn every task of the task set along the chosen curriculum, re-planning on rejection."""
+    """Learn every task of the task set along the chosen curriculum, re-planning on rejection;
+    from an initial library (`library=PATH`), or continuing a finished run with more tasks."""
     from omegaconf import OmegaConf
 
-    from .continual import continual_dir, run_continual
+    from .continual import continual_dir, resolve_start, run_continual
     from .runs import Settings
 
     settings = Settings.from_cfg(cfg)
     rule = cfg.curriculum.rule
-    costs = _costs_for(cfg, settings, needs_transfers=rule != "scratch")
+    start = resolve_start(
+        settings, rule, cfg.seed, cfg.library, bool(cfg.library_strict), cost_model=cfg.curriculum.cost_model
+    )
+    new = [t for t in settings.tasks if t not in start.learned]
+    if start.previous is not None and not start.done:
+        print(f"extending a finished run: {', '.join(start.held)} stay learned; new: {', '.join(new)}")
+    elif start.library and not start.done:
+        lib = start.library
+        skipped = f"; skipped: {', '.join(s['id'] for s in lib['skipped'])}" if lib.get("skipped") else ""
+        print(f"initial library {lib['source']}: {', '.join(lib['skills']) or 'no usable skill'}{skipped}")
+    costs, costs_info = None, None
+    if start.done:
+        pass  # the finished run already covers the task set: nothing to measure
+    elif start.learned:
+        costs, costs_info = _held_costs(cfg, settings, start)
+    else:
+        costs = _costs_for(cfg, settings, needs_transfers=rule != "scratch")
     plan_seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     evaluation = OmegaConf.to_object(cfg.evaluation)
 
@@ -290,7 +307,16 @@ def mode_continual(cfg: DictConfig) -> None:
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(
-            settings, costs, rule, cfg.seed, plan_seed, evaluation, tracker, cost_model=cfg.curriculum.cost_model
+            settings,
+            costs,
+            rule,
+            cfg.seed,
+            plan_seed,
+            evaluation,
+            tracker,
+            cost_model=cfg.curriculum.cost_model,
+            start=start,
+            costs_info=costs_info,
         )
         tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
         return summary, _continual_figures(summary, root, tracker)
@@ -303,25 +329,84 @@ def mode_continual(cfg: DictConfig) -> None:
     )
     for task, info in summary["per_task"].items():
         tries = ", ".join(f"{a['base']}:{a['outcome']}@{a['env_steps']:,}" for a in info["attempts"])
+        if info["base"] == "library":
+            tries = f"skill {info['skill']} of {(info.get('source') or {}).get('library', '?')}"
         print(f"  {task:<26} from {info['base']:<26} {tries}")
+    phases = summary.get("phases", [])
+    if len(phases) > 1 or t.get("library_tasks"):
+        for p in phases:
+            held = f", {len(p['held'])} held at the start" if p["held"] else ""
+            print(
+                f"  phase {p['phase']}: {len(p['tasks'])} new task(s) ({', '.join(p['tasks']) or 'none'}){held}; "
+                f"{p['env_steps']:,} env steps (predicted {p['predicted']:,.0f}), {p['attempts']} attempt(s)"
+            )
     print(
         f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
         f"{t['scratch']:,.0f}); rejections {t['rejections']}"
     )
+    if summary.get("costs"):
+        print(_savings_line(summary["costs"]))
     print(f"summary: {root / 'summary.json'}")
     print(f"figures: {', '.join(str(p) for p in figs)}")
     from .report import build_report
 
+    tasks = settings.tasks
+    if summary.get("library"):  # the store measures only the tasks learned here: report on those
+        tasks = [t for t in tasks if (settings.store / "runs" / f"{SCRATCH}__{t}").exists()] or tasks
     report = build_report(
         settings.store,
         settings.store / "report",
-        settings.tasks,
+        tasks,
         list(cfg.budget.frontier),
         cfg.budget.threshold,
         cfg.budget.max_steps,
         cost_model=cfg.curriculum.cost_model,
     )
     print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
+
+
+def _held_costs(cfg: DictConfig, settings: Any, start: Any) -> tuple[Any, dict[str, Any]]:
+    """The weights of a run that holds tasks at step 0 and what they cost to measure: from
+    matrix=PATH as it is, else only the missing runs (held -> new, new -> new, scratch -> new)."""
+    from .costs import read_matrix
+    from .library import censor_new, ensure_missing_costs, planning_costs
+
+    new = [t for t in settings.tasks if t not in start.learned]
+    if cfg.matrix:
+        costs = read_matrix(Path(cfg.matrix), settings.tasks)
+        return censor_new(costs, new, settings.budget.max_steps), {"matrix": str(cfg.matrix), "new_tasks": new}
+    tracking = {
+        "backend": cfg.logger.backend,
+        "mode": cfg.logger.mode,
+        "project": cfg.logger.project,
+        "entity": cfg.logger.entity,
+        "directory": Path(cfg.outputs),
+        "group": cfg.logger.group or sweep_group(),
+        "config": to_container(cfg),
+    }
+    info = ensure_missing_costs(
+        settings,
+        start.bases,
+        new,
+        list(cfg.matrix_seeds),
+        transfers=cfg.curriculum.rule != "scratch",
+        tracking=tracking,
+        jobs=int(cfg.jobs),
+    )
+    print(_savings_line(info))
+    return planning_costs(settings, start.bases, start.held, cfg.curriculum.cost_model), info
+
+
+def _savings_line(info: dict[str, Any]) -> str:
+    if "transfer_runs" not in info:
+        return f"costs from {info.get('matrix')}"
+    return (
+        f"only the missing costs: {info['transfer_runs']} transfer runs ({info['library_transfer_runs']} from the "
+        f"{len(info['library_bases'])} held skill(s), {info['new_transfer_runs']} among the new tasks) and "
+        f"{info['scratch_runs']} scratch runs, against {info['transfer_runs_full']} and {info['scratch_runs_full']} "
+        f"for the full matrix: {info['transfer_runs_saved']} transfer runs saved "
+        f"({info['already_recorded']} of the needed ones were recorded already)"
+    )
 
 
 def _continual_figures(summary: dict[str, Any], root: Path, tracker: Tracker) -> list[Path]:

@@ -86,8 +86,8 @@ class TransferConfig:
     obs_norm_restart_count: int = 4000  # with `restart`: the base statistics weigh as this many steps
     learning_rate: float | None = None  # a transfer's own PPO learning rate; null = ppo.learning_rate
     # Rejection: below (1 - margin) x the scratch reference for `patience` consecutive checks.
-    rejection_margin: float = 0.1
-    rejection_patience: int = 3
+    rejection_margin: float = 0.05
+    rejection_patience: int = 2
     allow_failed_base: bool = False  # clone a base skill that never reached the threshold
     cap: str = "none"  # none | scratch: stop a transfer once it spent cap_factor x the target's scratch cost
     cap_factor: float = 1.0
@@ -150,7 +150,13 @@ class Config:
     outputs: str = "${sb_root:}/outputs"
     store: str = "${outputs}/store"
     matrix: str | None = None  # a costs.csv for planning; null = build it from the store
-    matrix_seeds: list[int] = field(default_factory=lambda: [0])  # seeds of the runs a missing matrix needs
+    # The initial skill library M_0 of a continual run: a skill-library folder, a store or a
+    # continual run folder; its skills that reached the threshold are learned tasks at step 0.
+    library: str | None = None
+    library_strict: bool = True  # false: skip a library skill that cannot be used, with a warning
+    # seeds of the runs a missing matrix needs: transfer seed k clones the seed-k scratch skill, so
+    # every edge is measured from several base skills (one seed per edge overfits the plan)
+    matrix_seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
     force: bool = False
     jobs: int = 1  # parallel processes for the scratch and transfer runs a missing matrix needs
 

@@ -74,6 +74,21 @@ def load_records(root: Path) -> tuple[list[RunRecord], list[tuple[Path, str]]]:
     return records, problems
 
 
+def with_bases(records: list[RunRecord], bases: dict[str, str], drop: Iterable[str] = ()) -> list[RunRecord]:
+    """The records as one continual run sees them when some tasks hold other skills than the
+    store's scratch skills (an initial library): a record whose base is a key of `bases` (a
+    library skill's label, see library.py) counts as an edge from its value (the task), and the
+    store's own transfers from those tasks and from the tasks in `drop` are left out."""
+    mine = set(bases.values()) | set(drop)
+    out = []
+    for r in records:
+        if r.base in bases:
+            out.append(dataclasses.replace(r, base=bases[r.base]))
+        elif r.base not in mine:
+            out.append(r)
+    return out
+
+
 @dataclass(frozen=True)
 class Sample:
     """One run seen at one threshold: `steps` to the threshold if `reached`, else the env steps

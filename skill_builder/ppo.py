@@ -1,21 +1,23 @@
 """SB3's PPO with a leaner rollout and update that learns exactly what SB3 learns.
 
-`LeanPPO` is a subclass of `stable_baselines3.PPO`; for the policies this project builds (an MLP
-actor-critic with a diagonal Gaussian, no gSDE) it replaces, per env step and per minibatch, the
-generic code paths with the same tensor operations in the same order, so the same seed gives
-bit-identical weights (tested against plain SB3):
+`LeanPPO` is a subclass of `stable_baselines3.PPO`. For the policies this project builds (MLP
+actor and critic, diagonal Gaussian, no gSDE, on CPU) it runs, per env step and per minibatch, the
+tensor operations SB3 runs, in the same order, without the generic code around them, so the same
+seed gives bit-identical weights and optimiser state (tested against plain SB3):
 
-- the policy forward calls the networks' layers directly instead of building `Normal`
-  distribution objects (and their broadcasting and argument checks);
-- minibatches are indexed from tensors made once per update, instead of copied out of the
-  rollout buffer's numpy arrays into fresh tensors;
-- the optimiser step and `zero_grad` skip torch's profiling and compile wrappers, and the
-  per-minibatch `.item()` logging calls become one reduction per update;
-- torch's optimiser code imports `torch._dynamo` (about 1.5-2 s) on first use only to disable a
-  compiler nobody runs here: construction, saving and loading skip it.
+- the policy forward calls the layers directly instead of building `Normal` distributions;
+- the rollout writes into the buffer without its intermediate copies;
+- minibatches are indexed from tensors made once per update, not copied out of numpy arrays;
+- the Adam step calls torch's multi-tensor Adam directly (on CPU it runs the same per-tensor
+  kernels as the default loop) and gradient clipping calls the same foreach operations, both
+  without their wrappers;
+- without an entropy bonus the (exactly zero) entropy term is left out of the graph;
+- the per-minibatch `.item()` logging calls become one reduction per update;
+- torch's optimiser code imports `torch._dynamo` (1.5-2 s) on first use only to disable a
+  compiler nothing here runs: construction, saving and loading skip that import.
 
-Anything else (another policy or action space, gSDE, value clipping, `target_kl`) falls back to
-SB3's own code. Every update also leaves its diagnostics in `last_update` (see `train`).
+Anything else (another policy or action space, value clipping, `target_kl`, optimiser hooks) runs
+SB3's own code. Every update leaves its diagnostics in `last_update` (see `LeanPPO.train`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
@@ -88,6 +91,18 @@ def _sequential(net: th.nn.Sequential, x: th.Tensor) -> th.Tensor:
 
 def _linear(layer: th.nn.Linear, x: th.Tensor) -> th.Tensor:
     return F.linear(x, layer.weight, layer.bias)
+
+
+def _clip_grad_norm(params: list[th.nn.Parameter], max_norm: float) -> None:
+    """th.nn.utils.clip_grad_norm_ for CPU tensors of one dtype: the same foreach operations,
+    without its per-call grouping by device and dtype."""
+    with th.no_grad():
+        grads = [p.grad for p in params if p.grad is not None]
+        if not grads:
+            return
+        total_norm = th.linalg.vector_norm(th.stack(list(th._foreach_norm(grads, 2.0))), 2.0)
+        clip_coef = max_norm / (total_norm + 1e-6)
+        th._foreach_mul_(grads, th.clamp(clip_coef, max=1.0))
 
 
 def _no_grad_call(fn: Callable[..., Any], *args: Any) -> None:
@@ -155,25 +170,22 @@ class LeanPPO(PPO):
     def _lean_supported(self) -> bool:
         """Whether the policy is one the lean paths reproduce exactly."""
         p = self.policy
-        layers_ok = all(
-            type(m) in (th.nn.Linear, th.nn.Tanh, th.nn.ReLU)
-            for net in (p.mlp_extractor.policy_net, p.mlp_extractor.value_net)
-            for m in net
-        )
+        if type(p) is not ActorCriticPolicy or type(p.features_extractor) is not FlattenExtractor:
+            return False
+        nets = (p.mlp_extractor.policy_net, p.mlp_extractor.value_net)
         return (
             self.device.type == "cpu"
             and isinstance(self.action_space, spaces.Box)
+            and isinstance(self.observation_space, spaces.Box)
+            and len(self.observation_space.shape) == 1
             and isinstance(p.action_dist, DiagGaussianDistribution)
             and not self.use_sde
             and not p.squash_output
             and p.share_features_extractor
-            and type(p.features_extractor) is FlattenExtractor
-            and type(p.mlp_extractor.policy_net) is th.nn.Sequential
-            and type(p.mlp_extractor.value_net) is th.nn.Sequential
-            and layers_ok
+            and all(type(net) is th.nn.Sequential for net in nets)
+            and all(type(m) in (th.nn.Linear, th.nn.Tanh, th.nn.ReLU) for net in nets for m in net)
+            and len({q.dtype for q in p.parameters()}) == 1
             and type(self.rollout_buffer) is RolloutBuffer
-            and isinstance(self.observation_space, spaces.Box)
-            and len(self.observation_space.shape) == 1
         )
 
     # ------------------------------------------------------------------ the policy, inlined
@@ -196,8 +208,11 @@ class LeanPPO(PPO):
         log_prob = (-((actions - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI).sum(dim=1)
         return actions.reshape((-1, *self.action_space.shape)), values, log_prob
 
-    def _evaluate(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """ActorCriticPolicy.evaluate_actions: values, log-probabilities, entropies."""
+    def _evaluate(
+        self, obs: th.Tensor, actions: th.Tensor, with_entropy: bool = True
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """ActorCriticPolicy.evaluate_actions: values, log-probabilities, entropies (None
+        without `with_entropy`)."""
         p = self.policy
         features = obs.float().flatten(1)
         latent_pi = _sequential(p.mlp_extractor.policy_net, features)
@@ -210,7 +225,7 @@ class LeanPPO(PPO):
         log_scale = scale.log()
         log_prob = (-((actions - loc) ** 2) / (2 * var) - log_scale - _LOG_SQRT_2PI).sum(dim=1)
         values = _linear(p.value_net, latent_vf)
-        entropy = (_HALF_LOG_2PI_E + th.log(scale)).sum(dim=1)
+        entropy = (_HALF_LOG_2PI_E + th.log(scale)).sum(dim=1) if with_entropy else None
         return values, log_prob, entropy
 
     # ------------------------------------------------------------------ rollout
@@ -307,13 +322,17 @@ class LeanPPO(PPO):
         batch_size = self.batch_size or n
         params = list(policy.parameters())
         optimizer_step = self._optimizer_step()
+        # Without an entropy bonus SB3 adds 0 * entropy to the loss: an exact zero, in value and
+        # gradient, so the entropy is left out of the graph (and reported from log_std instead).
+        with_entropy = self.ent_coef != 0
         pg, vf, ent, clipped = [], [], [], []
-        for _ in range(self.n_epochs):
+        for epoch in range(self.n_epochs):
+            last_epoch = epoch == self.n_epochs - 1
             kl = []
             indices = np.random.permutation(n)
             for begin in range(0, n, batch_size):
                 idx = th.from_numpy(indices[begin : begin + batch_size])
-                values, log_prob, entropy = self._evaluate(obs[idx], acts[idx])
+                values, log_prob, entropy = self._evaluate(obs[idx], acts[idx], with_entropy)
                 values = values.flatten()
                 advantages = adv_all[idx]
                 if self.normalize_advantage and len(advantages) > 1:
@@ -323,32 +342,42 @@ class LeanPPO(PPO):
                 policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
                 policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
                 value_loss = F.mse_loss(returns[idx], values)
-                entropy_loss = -th.mean(entropy)
-                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                if entropy is not None:
+                    entropy_loss = -th.mean(entropy)
+                    loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                else:
+                    loss = policy_loss + self.vf_coef * value_loss
                 with th.no_grad():
                     pg.append(policy_loss.detach())
                     vf.append(value_loss.detach())
-                    ent.append(entropy_loss.detach())
+                    if entropy is not None:
+                        ent.append(entropy_loss.detach())
                     clipped.append(th.mean((th.abs(ratio - 1) > clip_range).float()))
-                    log_ratio = log_prob - old_log_prob[idx]
-                    kl.append(th.mean((th.exp(log_ratio) - 1) - log_ratio))
+                    if last_epoch:  # SB3 logs the approximate KL of the last epoch
+                        log_ratio = log_prob - old_log_prob[idx]
+                        kl.append(th.mean((th.exp(log_ratio) - 1) - log_ratio))
                 for p in params:
                     p.grad = None
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+                _clip_grad_norm(params, self.max_grad_norm)
                 optimizer_step()
             self._n_updates += 1
         explained_var = explained_variance(buf.values.flatten(), buf.returns.flatten())
         stats = {
             "policy_loss": float(th.stack(pg).mean()),
             "value_loss": float(th.stack(vf).mean()),
-            "entropy": -float(th.stack(ent).mean()),
+            "entropy": -float(th.stack(ent).mean()) if ent else self._entropy(),
             "approx_kl": float(th.stack(kl).mean()),
             "clip_fraction": float(th.stack(clipped).mean()),
             "loss": float(loss.detach()),
             "explained_variance": float(explained_var),
         }
         self._finish_update(stats, clip_range, time.perf_counter() - start)
+
+    def _entropy(self) -> float:
+        """The policy's entropy, the same in every state (its std does not depend on the state)."""
+        with th.no_grad():
+            return float((_HALF_LOG_2PI_E + self.policy.log_std).sum())
 
     def _optimizer_step(self) -> Callable[[], None]:
         """The policy optimiser's step: for a plain Adam, torch's multi-tensor Adam called directly

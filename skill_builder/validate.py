@@ -122,5 +122,11 @@ def validate(cfg: Any) -> None:
     _require(cfg.logger.init_timeout > 0, f"logger.init_timeout={cfg.logger.init_timeout} must be positive seconds")
     _require(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
     _require(cfg.jobs >= 1, f"jobs={cfg.jobs} must be >= 1")
+    if cfg.library is not None:
+        _require(str(cfg.library).strip() != "", "library= is empty; give a skill-library folder, a store or null")
+        _require(
+            cfg.mode.name == "continual",
+            f"library= starts a continual run from a skill library; it does nothing in mode={cfg.mode.name}",
+        )
     if cfg.env.goal_index is not None:
         _require(0 <= cfg.env.goal_index < 50, f"env.goal_index={cfg.env.goal_index} must be in [0, 50) or null")

@@ -22,8 +22,9 @@ from .skills import CRITIC_PREFIXES
 @dataclass
 class WarmupStats:
     """What a warm-up did. `value_loss_*` and `explained_variance_*` are on the episodes the
-    critic was fitted to, `heldout_*` on the held-out ones (NaN when the batch has a single
-    episode); `fit_seconds` is the fit's compute alone, `seconds` includes the env steps."""
+    critic was fitted to, `heldout_*` on the held-out ones (NaN when the batch had too few
+    episodes to hold any out); `epochs` ran, the critic of `best_epoch` was kept;
+    `fit_seconds` is the fit's compute alone, `seconds` adds the collection's env steps."""
 
     env_steps: int
     epochs: int

@@ -12,7 +12,7 @@ import pytest
 
 from skill_builder.io import write_atomic
 
-from .conftest import TINY, cli, snapshot
+from .conftest import TINY, cli, copy_store, snapshot
 
 PLAN = ["mode=plan", "task_set=pair"]
 TRANSFER = ["mode=transfer", "base=reach-v3", "target=drawer-close-v3"]
@@ -99,13 +99,10 @@ CASES = [
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory) -> dict[str, Path]:
+def world(tmp_path_factory, tiny_scratch_store) -> dict[str, Path]:
     """A store with tiny scratch records of reach-v3 and drawer-close-v3, plus bad inputs."""
     root = tmp_path_factory.mktemp("bad_input")
-    store, outputs = root / "store", root / "outputs"
-    for task in ("reach-v3", "drawer-close-v3"):
-        result = cli("mode=train", f"task={task}", *TINY, f"store={store}", f"outputs={outputs}")
-        assert result.returncode == 0, result.stderr
+    store, outputs = copy_store(tiny_scratch_store, root / "store"), root / "outputs"
     for name, text in MATRICES.items():
         (root / f"{name}.csv").write_text(text)
     (root / "file.txt").write_text("a regular file, not a folder\n")

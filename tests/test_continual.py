@@ -10,17 +10,15 @@ import pytest
 from skill_builder.io import read_json
 from skill_builder.records import read_record, run_dir, write_record
 
-from .conftest import TINY, cli, snapshot
+from .conftest import TINY, cli, copy_store, snapshot
 
 PAIR = ["task_set=pair", *TINY, "evaluation.episodes=2"]
 
 
 @pytest.fixture(scope="module")
-def scratch_store(tmp_path_factory):
+def scratch_store(tmp_path_factory, tiny_scratch_store):
     """Tiny scratch records of both tasks, with drawer-close's curve made unbeatable."""
-    store = tmp_path_factory.mktemp("continual") / "store"
-    for task in ("reach-v3", "drawer-close-v3"):
-        assert cli("mode=train", f"task={task}", *TINY, f"store={store}").returncode == 0
+    store = copy_store(tiny_scratch_store, tmp_path_factory.mktemp("continual") / "store")
     directory = run_dir(store, "scratch", "drawer-close-v3", 0)
     record = read_record(directory)
     write_record(directory, record, pd.DataFrame({"env_steps": [1000, 2000], "mean_return": [1e9, 1e9]}))

@@ -67,7 +67,7 @@ def test_lean_ppo_learns_bit_identical_weights_with_relu_and_entropy_bonus() -> 
         n_envs=3, n_steps=200, batch_size=256, policy_net=[32, 32], value_net=[16], activation="relu", ent_coef=0.01
     )
     plain, lean = _pair(ppo, "pick-place-v3", 1200)
-    assert lean.num_timesteps == plain.num_timesteps == 1200
+    assert lean._lean_ok and lean.num_timesteps == plain.num_timesteps == 1200
     assert _same(plain.policy, lean.policy) == []
     assert all(th.equal(a, b) for a, b in zip(_adam_moments(plain), _adam_moments(lean), strict=True))
     # SB3 leaves its last rollout flattened env by env; the lean update leaves it as collected

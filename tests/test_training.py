@@ -113,12 +113,13 @@ def test_different_seeds_different_curves(store) -> None:
 
 
 def test_speed_changes_leave_what_is_learned_identical() -> None:
-    """build_model's speed-ups (no distribution argument checks) are exact: same seed, same weights
-    as plain SB3 PPO with identical hyperparameters."""
+    """build_model's speed-ups (LeanPPO, no distribution argument checks) are exact: same seed,
+    same weights and Adam state as plain SB3 PPO with identical hyperparameters."""
     import torch as th
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from skill_builder.envs import env_factories
+    from skill_builder.ppo import LeanPPO
     from skill_builder.training import ppo_kwargs
 
     ppo = PPOConfig(n_envs=2, n_steps=250, batch_size=250, policy_net=[32, 32], value_net=[32, 32])
@@ -129,5 +130,8 @@ def test_speed_changes_leave_what_is_learned_identical() -> None:
     th.distributions.Distribution.set_default_validate_args(True)
     plain = PPO("MlpPolicy", venv(), **ppo_kwargs(ppo, seed=3)).learn(1500)
     ours = build_model(ppo, venv(), seed=3).learn(1500)
+    assert isinstance(ours, LeanPPO) and ours._lean_ok  # the lean paths ran, not SB3's fallback
     a, b = plain.policy.state_dict(), ours.policy.state_dict()
     assert all(th.equal(a[k], b[k]) for k in a)
+    sa, sb = plain.policy.optimizer.state_dict()["state"], ours.policy.optimizer.state_dict()["state"]
+    assert all(th.equal(sa[i][k], sb[i][k]) for i in sa for k in ("exp_avg", "exp_avg_sq", "step"))

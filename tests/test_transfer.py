@@ -17,7 +17,7 @@ from skill_builder.rejection import Reference, RejectionRule, replay
 from skill_builder.training import build_model
 from skill_builder.warmup import mc_returns, warm_up_value_function
 
-from .conftest import TINY, cli, snapshot
+from .conftest import TINY, cli, copy_store, snapshot
 
 
 def test_mc_returns_bootstrap_at_truncation_and_batch_end() -> None:
@@ -118,11 +118,8 @@ def _curve(returns: list[float]) -> pd.DataFrame:
 
 
 @pytest.fixture(scope="module")
-def trained_store(tmp_path_factory):
-    store = tmp_path_factory.mktemp("transfer") / "store"
-    for task in ("reach-v3", "drawer-close-v3"):
-        assert cli("mode=train", f"task={task}", *TINY, f"store={store}").returncode == 0
-    return store
+def trained_store(tmp_path_factory, tiny_scratch_store):
+    return copy_store(tiny_scratch_store, tmp_path_factory.mktemp("transfer") / "store")
 
 
 def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> None:

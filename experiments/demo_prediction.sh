@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Does the matrix predict what the continual learner pays? The demo's continual learner (optimal
+# curriculum, demo tasks and budget) for seeds 0-4, planned on a matrix with 3 base seeds per
+# edge (matrix_seeds=[0,1,2], the default), then each seed's actual / predicted total.
+# Resumable: rerun the same command. SEED_STORE=PATH copies the scratch runs (and their skills)
+# of another store with the same settings first, so they are not trained again.
+#   bash experiments/demo_prediction.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+STORE=${STORE:-outputs/demo_prediction/store}
+mkdir -p "$STORE/runs" "$STORE/skills"
+if [ -n "${SEED_STORE:-}" ]; then
+  for run in "$SEED_STORE"/runs/scratch__*; do
+    [ -e "$STORE/runs/$(basename "$run")" ] || cp -r "$run" "$STORE/runs/"
+  done
+  for skill in "$SEED_STORE"/skills/*__from-scratch__*; do
+    [ -e "$STORE/skills/$(basename "$skill")" ] || cp -r "$skill" "$STORE/skills/"
+  done
+fi
+$PY -m skill_builder -m mode=continual seed=0,1,2,3,4 "store=$STORE" logger=disabled jobs="${JOBS:-2}"
+$PY -m skill_builder mode=report "store=$STORE" logger=disabled > /dev/null
+$PY - "$STORE" <<'EOF'
+import json, sys
+from pathlib import Path
+
+ratios = []
+for path in sorted(Path(sys.argv[1]).glob("continual/optimal/seed*/summary.json")):
+    t = json.loads(path.read_text())["totals"]
+    ratios.append(t["env_steps"] / t["predicted"])
+    print(f"{path.parent.name}: actual {t['env_steps']:,} predicted {t['predicted']:,.0f} "
+          f"actual/predicted {ratios[-1]:.2f} rejections {t['rejections']} failed attempts {t['failed_attempts']}")
+print(f"mean actual/predicted over {len(ratios)} seeds: {sum(ratios) / len(ratios):.2f}")
+EOF
