@@ -4,7 +4,7 @@
 # edge (matrix_seeds=[0,1,2], the default), then each seed's actual / predicted total.
 # Resumable: rerun the same command. SEED_STORE=PATH copies the scratch runs (and their skills)
 # of another store with the same settings first, so they are not trained again.
-#   bash experiments/demo_prediction.sh
+#   bash experiments/demo_prediction.sh            (EXTRA="key=value ..." adds overrides)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -18,7 +18,9 @@ if [ -n "${SEED_STORE:-}" ]; then
     [ -e "$STORE/skills/$(basename "$skill")" ] || cp -r "$skill" "$STORE/skills/"
   done
 fi
-$PY -m skill_builder -m mode=continual seed=0,1,2,3,4 "store=$STORE" logger=disabled jobs="${JOBS:-2}"
+# the matrix first (jobs processes), then the five continual runs two at a time
+$PY -m skill_builder -m mode=continual seed=0 "store=$STORE" logger=disabled jobs="${JOBS:-2}" ${EXTRA:-}
+$PY -m skill_builder -m mode=continual seed=1,2,3,4 "store=$STORE" logger=disabled jobs=1 hydra/launcher=local hydra.launcher.n_jobs="${JOBS:-2}" ${EXTRA:-}
 $PY -m skill_builder mode=report "store=$STORE" logger=disabled > /dev/null
 $PY - "$STORE" <<'EOF'
 import json, sys

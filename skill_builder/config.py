@@ -72,9 +72,9 @@ class TransferConfig:
     warmup_steps: int = 4000
     warmup_max_epochs: int = 500
     warmup_tol: float = 1e-3
-    warmup_patience: int = 10
-    warmup_lr: float = 1e-3
-    warmup_batch_size: int = 500
+    warmup_patience: int = 50
+    warmup_lr: float = 1e-2
+    warmup_batch_size: int = 0  # 0: full-batch steps
     value_init: str = "fresh"  # fresh | base
     rejection: bool = True
     base_seed: int | None = None  # seed of the base skill to clone; null = the run's seed

@@ -120,10 +120,10 @@ class SkillLibrary:
 
     def load(self, skill: Skill | str, env: Any = None) -> tuple[Any, dict[str, np.ndarray]]:
         """The skill's PPO model (as saved) and its observation statistics."""
-        from stable_baselines3 import PPO
+        from .ppo import LeanPPO  # SB3's PPO, loaded without the torch._dynamo import
 
         skill = self.get(skill) if isinstance(skill, str) else self.get(skill.id)
-        model = PPO.load(skill.path / "model.zip", env=env, device="cpu")
+        model = LeanPPO.load(skill.path / "model.zip", env=env, device="cpu")
         with np.load(skill.path / "obs_rms.npz") as stats:
             obs_rms = {k: stats[k] for k in ("mean", "var", "count")}
         return model, obs_rms

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .callbacks import (
+    LogPPODiagnostics,
     LogProgress,
     LogToTracker,
     RecordLearningCurve,
@@ -379,6 +380,7 @@ def _callbacks(
         callbacks.append(StopAtCap(curve, spec.cap_steps, budget.threshold))
     if tracker is not None:
         callbacks.append(LogToTracker(curve, tracker))
+        callbacks.append(LogPPODiagnostics(tracker))
     return callbacks, reject
 
 
@@ -464,17 +466,17 @@ def _already_stopped(curve: Any, stop_at: float) -> bool:
 def _resume(spec: RunSpec, folder: Path, state: dict[str, Any]) -> tuple[Any, Any]:
     """The model and normalised env of a checkpoint; envs get fresh seeds derived from the
     seed and the step count, so a resumed run does not replay the episodes it already saw."""
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     from .checkpoint import restore_rng
     from .envs import make_vec_env
+    from .ppo import LeanPPO
 
     steps = int(state["env_steps"])
     seed = int(np.random.SeedSequence([spec.seed, steps]).generate_state(1)[0] % (2**31))
     raw = make_vec_env(spec.task, seed, spec.ppo.n_envs, spec.ppo.vec_env, spec.env.goal_seed, spec.env.goal_index)
     venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), raw)
     venv.training = True
-    model = PPO.load(folder / "model.zip", env=venv, device="cpu")
+    model = LeanPPO.load(folder / "model.zip", env=venv, device="cpu")
     restore_rng(state["rng"])
     return model, venv

@@ -77,9 +77,11 @@ def collect(model: Any, venv: Any, n_steps: int) -> Batch:
     obs_norm = venv.reset()
     raw = venv.get_original_obs()
     obs, rewards, dones, final, all_infos = [], [], [], [], []
+    # LeanPPO's inlined policy forward draws the very same actions, with less overhead
+    forward = model._forward if getattr(model, "_lean_ok", False) else model.policy
     for _ in range(horizon):
         with th.no_grad():
-            actions, _, _ = model.policy(th.as_tensor(obs_norm, dtype=th.float32))
+            actions, _, _ = forward(th.as_tensor(obs_norm, dtype=th.float32))
         actions = np.clip(actions.numpy(), model.action_space.low, model.action_space.high)
         obs.append(raw)
         obs_norm, _, done, infos = venv.step(actions)

@@ -8,6 +8,8 @@ import math
 import subprocess
 import sys
 import textwrap
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +25,7 @@ from skill_builder.tracking import Tracker
 from skill_builder.training import ppo_kwargs
 
 from .conftest import ROOT
-from .test_tracking import offline_run
+from .test_tracking import offline_run, read_wandb_file
 
 PPO_DIAGNOSTICS = (
     "policy_loss",
@@ -36,6 +38,19 @@ PPO_DIAGNOSTICS = (
     "learning_rate",
     "env_steps_per_second",
 )
+
+
+def _wait_for_exit_record(path: Path, timeout: float = 60.0) -> None:
+    """Wait until wandb's service has written the run's last record: in-process, `finish()` can
+    return before the offline file is flushed (a CLI run's exit waits for it)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if any(r.WhichOneof("record_type") == "exit" for r in read_wandb_file(path)):
+                return
+        except Exception:  # a record half written: read again
+            pass
+        time.sleep(0.2)
 
 
 def _venv(task: str, n_envs: int) -> VecNormalize:
@@ -137,6 +152,7 @@ def test_ppo_diagnostics_logged_once_per_update_to_offline_wandb(tmp_path, monke
         tracker.finish(0)
 
     (directory,) = (tmp_path / "wandb").rglob("offline-run-*")
+    _wait_for_exit_record(next(directory.glob("run-*.wandb")))
     rows = [row for row in offline_run(directory)["history"] if "ppo/value_loss" in row]
     # 4 rollouts of 500 env steps, one update after each, logged at the step it happened
     assert diagnostics.logged == 4

@@ -203,6 +203,7 @@ def test_failed_base_is_refused_unless_allowed(trained_store) -> None:
         "target=drawer-close-v3",
         *TINY,
         "seed=3",
+        "transfer.base_seed=0",
         "transfer.allow_failed_base=false",
         f"store={trained_store}",
     )

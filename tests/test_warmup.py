@@ -63,6 +63,17 @@ def test_collect_returns_whole_episodes_with_their_ends(collected) -> None:
     np.testing.assert_array_equal(batch.final_obs[498, 0], batch.obs[499, 0])
 
 
+def test_collect_with_the_lean_forward_draws_what_sb3_draws() -> None:
+    batches = []
+    for lean in (True, False):
+        model, venv = _model(2, "reach-v3")
+        model._lean_ok = lean  # False: SB3's own policy forward
+        batches.append(collect(model, venv, 200))
+    a, b = batches
+    np.testing.assert_array_equal(a.obs, b.obs)
+    np.testing.assert_array_equal(a.rewards, b.rewards)
+
+
 def test_targets_are_the_bootstrapped_monte_carlo_returns(collected) -> None:
     model, venv, batch = collected
     data = prepare(venv, batch, 0.99)
