@@ -132,6 +132,9 @@ def main() -> None:
         Parallel(n_jobs=args.jobs, backend="loky")(delayed(_job)(*j) for j in jobs)
         print(f"{len(jobs)} transfers in {time.time() - t0:.0f} s")
     jump_path = out / "jumpstart.csv"
+    if not jump_path.exists() and not (source / "skills").exists():
+        print(f"no {jump_path} and no skills in {source}: the jumpstart tables are left out")
+        pd.DataFrame(columns=["obs_norm", "base", "target", "seed", "success_rate"]).to_csv(jump_path, index=False)
     if not jump_path.exists():
         rows = []
         for clone, update in variants:
@@ -199,6 +202,19 @@ def report(out: Path, variants: list[tuple[str, str]], tasks: list[str], jump: p
     runs = load_runs(out, variants, tasks)
     runs.to_csv(out / "runs.csv", index=False)
     pd.set_option("display.width", 220)
+    if jump.empty:
+        jump = pd.DataFrame(
+            columns=[
+                "obs_norm",
+                "base",
+                "target",
+                "seed",
+                "success_rate",
+                "mean_return",
+                "clip_fraction_copied",
+                "clip_fraction",
+            ]
+        )
     diag = jump[jump["base"] == jump["target"]]
     print("diagonal jumpstart (a skill into its own task), success rate per variant and seed:")
     print(diag.pivot_table(index=["target", "seed"], columns="obs_norm", values="success_rate").to_string())
