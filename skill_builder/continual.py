@@ -421,6 +421,7 @@ def run_continual(
         "replans": replans,
         "costs": costs_info,
         "wall_time": time.time() - t0,
+        "config": settings.config,  # a later phase may run with other settings
     }
     phases = [*_phases(prev), phase]
     phase["phase"] = len(phases)
@@ -489,6 +490,7 @@ def _phases(prev: dict[str, Any]) -> list[dict[str, Any]]:
             "replans": list(prev.get("replans", [])),
             "costs": None,
             "wall_time": t.get("wall_time", 0.0),
+            "config": prev.get("config", {}),
         }
     ]
 

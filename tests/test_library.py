@@ -228,6 +228,7 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tmp_path) -> None
     # the new task is learned in a second phase, its attempts numbered after the first phase's
     p1, p2 = summary["phases"]
     assert p1["tasks"] == old["order"] and p1["curriculum"] == old["curriculum"]
+    assert p1["config"] == old["config"] and p2["config"]["task_set"]["name"] == "demo"
     assert p2["held"] == old["order"] and p2["tasks"] == ["window-open-v3"]
     assert p2["curriculum"]["learned"] == old["order"]
     first_new = sorted((root / "attempts").iterdir())[old["totals"]["attempts"]]
