@@ -37,6 +37,7 @@ from .runs import (
     existing_record,
     random_return,
     run_scratch,
+    run_tracked,
     run_transfer,
     scratch_curve,
     threshold_skill,
@@ -414,8 +415,6 @@ def _run_all(
 
 
 def _job(settings: Settings, kind: str, base: Any, target: str, seed: int, tracking: dict[str, Any] | None) -> None:
-    from .tracking import Tracker
-
     if not logging.getLogger().handlers:  # a fresh worker process: keep the progress lines
         logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
     if kind == "scratch":
@@ -428,19 +427,7 @@ def _job(settings: Settings, kind: str, base: Any, target: str, seed: int, track
     else:
         name, tags, fn = f"transfer:{base}->{target}:s{seed}", ["transfer"], run_transfer
         args = (settings, base, target, seed)
-    tracking = dict(tracking or {})
-    group, config = tracking.pop("group", None), tracking.pop("config", {})
-    tracker = Tracker(**tracking) if tracking else None
-    if tracker is None:
-        fn(*args)
-        return
-    tracker.start(name, group, tags, config)
-    code = 1
-    try:
-        fn(*args, tracker)
-        code = 0
-    finally:
-        tracker.finish(code)
+    run_tracked(fn, args, name, tags, tracking)
 
 
 def planning_costs(

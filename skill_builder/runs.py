@@ -277,8 +277,6 @@ def _reached(settings: Settings, task: str, seed: int) -> bool:
 
 
 def _matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> None:
-    from .tracking import Tracker
-
     if not logging.getLogger().handlers:  # a fresh worker process: keep the progress lines
         logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
 
@@ -288,6 +286,14 @@ def _matrix_job(settings: Settings, base: str, target: str, seed: int, tracking:
     else:
         name, tags, fn = f"transfer:{base}->{target}:s{seed}", ["transfer"], run_transfer
         args = (settings, base, target, seed)
+    run_tracked(fn, args, name, tags, tracking)
+
+
+def run_tracked(fn: Any, args: tuple[Any, ...], name: str, tags: list[str], tracking: dict[str, Any] | None) -> None:
+    """`fn(*args)` inside one tracker run (`tracking`: Tracker arguments plus `group` and
+    `config`; none: untracked), finished with the exit status whatever happens."""
+    from .tracking import Tracker
+
     tracking = dict(tracking or {})
     group, config = tracking.pop("group", None), tracking.pop("config", {})
     tracker = Tracker(**tracking) if tracking else None
