@@ -1,10 +1,10 @@
 # @package _global_
-# The second reduced-scale study on one 2-core machine (see experiments/study_v2.sh): six
+# The second reduced-scale study on one 2-core machine (see experiments/study_v2.sh): five
 # related tasks, 10 scratch seeds, a matrix with 3 base seeds per edge under the expected-cost
 # model, transfers capped at the target's scratch cost, continual runs of every rule.
 defaults:
-  - override /task_set: study6
-  - override /budget: study
+  - override /task_set: study5
+  - override /budget: study_v2
   - override /ppo: default
   - override /curriculum: optimal
 
