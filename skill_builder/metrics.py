@@ -435,3 +435,47 @@ def to_markdown(df: pd.DataFrame) -> str:
         + "|"
     )
     return "\n".join([line(cols), sep, *(line(r) for r in body)]) + "\n"
+
+
+ATTEMPT_KINDS = (
+    "transfer reached",
+    "transfer rejected",
+    "transfer capped",
+    "transfer budget",
+    "scratch reached",
+    "scratch budget",
+)
+
+
+def attempt_kind(attempt: dict[str, Any]) -> str:
+    """An attempt of a continual run as the steps breakdown names it: `transfer` or `scratch`
+    and its outcome (`success` shown as `reached`)."""
+    source = "scratch" if attempt["base"] == SCRATCH else "transfer"
+    outcome = "reached" if attempt["outcome"] == "success" else attempt["outcome"]
+    return f"{source} {outcome}"
+
+
+def steps_breakdown(summaries: list[dict[str, Any]], threshold: float | None = 0.9) -> pd.DataFrame:
+    """Where each rule's env steps went: per rule the mean over its runs of the env steps (and
+    the mean number) of attempts of each kind (ATTEMPT_KINDS, then any other), and the mean total."""
+    rows = []
+    for s in summaries:
+        if threshold is not None and not _same(s.get("threshold"), threshold):
+            continue
+        for info in s["per_task"].values():
+            for a in info["attempts"]:
+                rows.append(dict(rule=s["rule"], seed=s["seed"], kind=attempt_kind(a), steps=float(a["env_steps"])))
+    if not rows:
+        return pd.DataFrame(columns=["rule", "runs", "total"])
+    frame = pd.DataFrame(rows)
+    runs = frame.groupby("rule")["seed"].nunique()
+    steps = frame.pivot_table(index="rule", columns="kind", values="steps", aggfunc="sum", fill_value=0.0)
+    count = frame.pivot_table(index="rule", columns="kind", values="steps", aggfunc="count", fill_value=0)
+    kinds = [k for k in ATTEMPT_KINDS if k in steps.columns] + [k for k in steps.columns if k not in ATTEMPT_KINDS]
+    out = pd.DataFrame({"rule": steps.index, "runs": runs.reindex(steps.index).to_numpy()})
+    for k in kinds:
+        out[f"{k} steps"] = (steps[k] / runs).round().astype(int).to_numpy()
+        out[f"{k} n"] = (count[k] / runs).to_numpy()
+    out["total"] = (steps[kinds].sum(axis=1) / runs).round().astype(int).to_numpy()
+    order = [r for r in DEFAULT_RULES if r in set(out.rule)] + [r for r in out.rule if r not in DEFAULT_RULES]
+    return out.set_index("rule").loc[order].reset_index()

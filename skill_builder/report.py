@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import figures, metrics
+from . import ablations, figures, metrics
+from .claims import Evidence, claims_table
 from .costs import (
     cap_savings,
     check_cost_model,
@@ -226,6 +227,7 @@ def build_report(
 
     act_stats = None
     table = None
+    forgetting = None
     if summaries:
         actual = metrics.frontier_actual(summaries)
         actual.to_csv(out / "frontier_actual.csv", index=False)
@@ -241,6 +243,19 @@ def build_report(
             "its plan's prediction. All numbers in summary_table.csv.",
             "",
             metrics.summary_markdown(table, figures.RULE_LABELS),
+            "",
+        ]
+        steps = metrics.steps_breakdown(summaries, threshold)
+        steps.to_csv(out / "steps_breakdown.csv", index=False)
+        md += [
+            "## Where the steps went",
+            "",
+            "Mean over each rule's runs of the env steps (`steps`) and the number (`n`) of its attempts of "
+            "each kind: a transfer that reached the threshold, one rejected behind the scratch curve, one "
+            "capped at the target's scratch cost or stopped by the budget; a scratch run that reached the "
+            "threshold or ran out of budget.",
+            "",
+            metrics.to_markdown(steps),
             "",
         ]
         ft = forward_transfer_table(store, summaries, budget)
@@ -277,7 +292,17 @@ def build_report(
                     )
     if pred_stats is not None or act_stats is not None:
         written["frontier"] = figures.plot_frontier(pred_stats, act_stats, out / "frontier.png")
-        md += claims(pred_stats, act_stats, weights, plans.get("optimal"), table)
+    if weights is not None and plans.get("optimal") is not None:
+        md += learning_order(weights, plans["optimal"])
+    ablation, rejection = pd.DataFrame(), pd.DataFrame()
+    if records:
+        ablation = ablations.ablation_table(store, records, tasks, threshold, reps=reps)
+        rejection = ablations.rejection_table(store, summaries, threshold, reps=reps)
+        md += _ablation_md(ablation, rejection, out)
+    evidence = Evidence(threshold, summaries, pred_stats, table, ablation, rejection, forgetting, reps)
+    claims = claims_table(evidence)
+    claims.to_csv(out / "claims.csv", index=False)
+    md += ["## The paper's claims, checked", "", metrics.to_markdown(claims), ""]
     if problems:
         md += ["## Skipped records", ""] + [f"- `{p}`: {why}" for p, why in problems] + [""]
     md += ["Figures: " + ", ".join(f"`{p.name}`" for p in written.values()), ""]
@@ -286,63 +311,49 @@ def build_report(
     return written
 
 
-def claims(
-    pred: pd.DataFrame | None,
-    act: pd.DataFrame | None,
-    costs: pd.DataFrame | None,
-    optimal: Any = None,
-    table: pd.DataFrame | None = None,
-) -> list[str]:
-    """The paper's claims, checked against this store's numbers (markdown lines)."""
-    lines = ["## The paper's claims, checked", ""]
-
-    def means(stats: pd.DataFrame | None) -> pd.DataFrame:
-        if stats is None or stats.empty:
-            return pd.DataFrame()
-        return stats.pivot(index="threshold", columns="rule", values="mean")
-
-    for label, stats in (("predicted", means(pred)), ("actual", means(act))):
-        if stats.empty or "scratch" not in stats:
-            continue
-        for thr, row in stats.iterrows():
-            parts = [f"{r} {row[r] / row['scratch']:.2f}" for r in RULES if r in row and np.isfinite(row[r])]
-            verdicts = []
-            if "optimal" in row:
-                verdicts.append("optimal <= scratch" if row["optimal"] <= row["scratch"] else "optimal > scratch")
-            others = [row[r] for r in RULES if r in row and r != "pessimal" and np.isfinite(row[r])]
-            if "pessimal" in row and others:
-                verdicts.append("pessimal worst" if row["pessimal"] >= max(others) else "pessimal not worst")
-            lines.append(f"- {label} at {thr:g}: total / scratch total = {', '.join(parts)} ({'; '.join(verdicts)})")
-    if table is not None and not table.empty:
-        rows = table.set_index("rule")
-        for rule in [r for r in RULES if r in rows.index and r != "scratch"]:
-            r = rows.loc[rule]
-            if np.isfinite(r["ratio_to_scratch"]):
-                lines.append(
-                    f"- actual {figures.rule_label(rule)} / scratch = {r['ratio_to_scratch']:.2f} "
-                    f"[{r['ratio_lo']:.2f}, {r['ratio_hi']:.2f}]; P(fewer steps than scratch) = "
-                    f"{r['p_fewer_than_scratch']:.2f} [{r['p_fewer_lo']:.2f}, {r['p_fewer_hi']:.2f}]"
-                    + ("; interval excludes 1.0" if r["ratio_hi"] < 1 or r["ratio_lo"] > 1 else "")
-                )
-    if optimal is not None and costs is not None:
-        order = list(optimal.order)
-        scratch_cost = [float(costs.loc[SCRATCH, t]) for t in order]
-        rank = pd.Series(scratch_cost).rank().to_numpy()
-        rho = float(np.corrcoef(np.arange(len(order)), rank)[0, 1]) if len(order) > 2 else float("nan")
-        listed = ", ".join(f"{t} ({c:,.0f})" for t, c in zip(order, scratch_cost, strict=True))
-        lines.append(
-            f"- optimal learning order with scratch costs: {listed}; rank correlation of position and "
-            f"scratch cost {rho:+.2f} (negative: harder tasks first)"
-        )
-    if table is not None and not table.empty:
-        parts = [
-            f"{figures.rule_label(r.rule)} {r.actual_over_predicted:.2f} [{r.aop_lo:.2f}, {r.aop_hi:.2f}]"
-            for r in table.itertuples(index=False)
-            if np.isfinite(r.actual_over_predicted)
+def _ablation_md(ablation: pd.DataFrame, rejection: pd.DataFrame, out: Path) -> list[str]:
+    """The ablation sections (and their CSVs), empty without ablation stores."""
+    md: list[str] = []
+    if not ablation.empty:
+        ablation.to_csv(out / "ablations.csv", index=False)
+        md += [
+            "## Ablations of the transfer (matrix pairs, base seed 0, the same transfer seed)",
+            "",
+            "Per setting, on the pairs it shares with the default: the share of transfers that reached "
+            "the threshold, the shares rejected and capped, the expected cost over the target's scratch "
+            "cost (a failure pays its steps and then a scratch run), its paired difference from the "
+            "default (> 0: the ablation costs more), and the clone's success in its first episodes. "
+            "Intervals: 95% bootstrap over pairs.",
+            "",
+            ablations.ablation_markdown(ablation),
+            "",
         ]
-        if parts:
-            lines.append(f"- actual / predicted (mean over runs of each run's own prediction): {', '.join(parts)}")
-    return [*lines, ""]
+    if not rejection.empty:
+        rejection.to_csv(out / "ablation_rejection.csv", index=False)
+        md += [
+            "## Ablation: no rejection (optimal continual runs, the same seeds)",
+            "",
+            metrics.to_markdown(rejection),
+            "",
+        ]
+    return md
+
+
+def learning_order(costs: pd.DataFrame, optimal: Any) -> list[str]:
+    """The optimal learning order with each task's scratch cost, and the rank correlation of
+    position and scratch cost (negative: the harder tasks first)."""
+    order = list(optimal.order)
+    scratch_cost = [float(costs.loc[SCRATCH, t]) for t in order]
+    rank = pd.Series(scratch_cost).rank().to_numpy()
+    rho = float(np.corrcoef(np.arange(len(order)), rank)[0, 1]) if len(order) > 2 else float("nan")
+    listed = ", ".join(f"{t} ({c:,.0f})" for t, c in zip(order, scratch_cost, strict=True))
+    return [
+        "## Learning order",
+        "",
+        f"Optimal order with scratch costs: {listed}; rank correlation of position and scratch cost "
+        f"{rho:+.2f} (negative: harder tasks first).",
+        "",
+    ]
 
 
 def _matrix_md(frame: pd.DataFrame, fmt: str) -> str:
