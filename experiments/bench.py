@@ -2,6 +2,7 @@
 
     python experiments/bench.py [--tasks reach-v3 pick-place-v3] [--steps N] [--raw-steps N] [--out PATH] [--quick]
     python experiments/bench.py --profile TASK [--steps N]     # where the time goes, via pyinstrument
+    python experiments/bench.py --demo [--out PATH]            # the demo's wall time from an empty store
 
 For every task, one after another and each in a fresh subprocess (no shared caches or threads):
 
@@ -15,6 +16,9 @@ For every task, one after another and each in a fresh subprocess (no shared cach
 6. memory:   each job's peak RSS (ru_maxrss).
 
 The transfer's base skill is trained once per bench, before anything is timed (BASE_STEPS env steps).
+
+`--demo` times `python -m skill_builder` (the README's quickstart: the demo task set, its matrix with two jobs,
+the optimal continual run) in an empty temporary store and writes `demo.json` beside the bench JSON.
 
 Training rates are env steps / wall of the whole call (env and model construction included); the learn-only rate
 is reported too. Timings are only meaningful on an otherwise idle machine: the load average is recorded.
@@ -676,6 +680,42 @@ def run_profile(task: str, steps: int) -> None:
     print(f"\nwrote {text_path}\n      {html_path}")
 
 
+# --------------------------------------------------------------------------- the demo from an empty store
+
+
+def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
+    """Time the quickstart demo (`python -m skill_builder`) in an empty store; write `demo.json`."""
+    load_start = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="sb-bench-demo-") as tmp:
+        cmd = [sys.executable, "-m", "skill_builder", f"store={tmp}/store", f"hydra.run.dir={tmp}/hydra", *overrides]
+        print("timing:", " ".join(cmd), flush=True)
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            sys.exit(f"the demo failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
+        summaries = list(Path(tmp, "store").glob("continual/*/seed*/summary.json"))
+        totals = json.loads(summaries[0].read_text())["totals"] if summaries else {}
+        runs = len(list(Path(tmp, "store").glob("runs/*/seed*/record.json")))
+    report = {
+        "schema": 1,
+        "machine": machine_info(),
+        "command": "python -m skill_builder " + " ".join(overrides),
+        "load_avg": {"start": list(load_start), "end": list(os.getloadavg())},
+        "wall_s": wall,
+        "matrix_runs": runs,
+        "continual_env_steps": totals.get("env_steps"),
+    }
+    path = out.with_name("demo.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2) + "\n")
+    print(
+        f"demo from an empty store: {wall / 60:.1f} min ({runs} matrix runs, continual run "
+        f"{totals.get('env_steps', 0):,} env steps); wrote {path}"
+    )
+    return report
+
+
 # --------------------------------------------------------------------------- command line
 
 
@@ -687,6 +727,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON path (a timestamped copy goes beside it)")
     parser.add_argument("--quick", action="store_true", help=f"smoke test: {QUICK_STEPS:,} steps per measurement")
     parser.add_argument("--profile", metavar="TASK", help="profile a short train_run of TASK instead")
+    parser.add_argument("--demo", nargs="*", metavar="OVERRIDE", help="time the demo from an empty store instead")
     parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
@@ -695,6 +736,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.worker:
         kind, task, n = args.worker
         run_worker(kind, task, int(n), args.seed, args.wait_go, args.store)
+        return
+    if args.demo is not None:
+        run_demo(args.out.resolve(), args.demo)
         return
     if args.profile:
         run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS))

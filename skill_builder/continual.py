@@ -72,8 +72,14 @@ def _attempt(
     out = root / "attempts" / f"{number:02d}_{base}__{target}"
     if (out / "record.json").exists():
         record = read_record(out)
-        log.info("reusing attempt %s (%s)", out.name, record.outcome)
-        return record, out
+        if record.skill is None or (library.root / record.skill / "meta.json").exists():
+            log.info("reusing attempt %s (%s)", out.name, record.outcome)
+            return record, out
+        # a clone of the repository holds the records but not the skills (.gitignore): the
+        # attempt is run again rather than building on a skill that is not there
+        aside = out.with_name(f"{out.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}")
+        log.warning("attempt %s: its skill %s is missing; running it again (%s)", out.name, record.skill, aside.name)
+        out.rename(aside)
     if base == SCRATCH:
         reused = _reuse_scratch_run(settings, target, seed, out, library)
         if reused is not None:
