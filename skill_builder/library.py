@@ -40,6 +40,7 @@ from .runs import (
     run_tracked,
     run_transfer,
     scratch_curve,
+    stop_cap,
     threshold_skill,
 )
 from .skills import Skill, SkillLibrary
@@ -325,6 +326,7 @@ def run_library_transfer(
         scratch_reference=reference,
         random_return=random_return(settings, target),
         cap_steps=cap_steps(settings, target),
+        stop_cap=stop_cap(settings, target),
     )
     return train_run(spec, tracker)
 

@@ -48,6 +48,7 @@ class RunRecord:
     random_return: float | None = None  # a uniformly random policy's mean return on the task
     collapsed: bool | None = None  # first window below the random policy (transfers)
     cap_steps: int | None = None
+    stop_cap: int | None = None  # where a transfer past the threshold stopped unless it reached stop_at
     base_seed: int | None = None
     snapshots: dict[str, str] = field(default_factory=dict)  # threshold -> skill id when first reached
     wall_time: float = 0.0

@@ -118,26 +118,40 @@ def scratch_curve(settings: Settings, task: str) -> Reference | None:
     return Reference.from_curves([read_curve(d) for d, _ in scratch_records(settings, task)])
 
 
-def scratch_cost(settings: Settings, task: str) -> float | None:
-    """The censored mean scratch cost of `task`: the steps to the threshold, or the steps spent
-    by a seed that never reached it (None without records)."""
+def scratch_cost(settings: Settings, task: str, threshold: float | None = None) -> float | None:
+    """The censored mean scratch cost of `task` at `threshold` (None: the budget's): the steps to
+    it, or the steps spent by a seed that never reached it (None without records)."""
     records = [r for _, r in scratch_records(settings, task)]
     if not records:
         return None
-    return float(np.mean([r.cost if r.cost is not None else r.env_steps for r in records]))
+    if threshold is None or abs(threshold - settings.budget.threshold) < 1e-9:
+        return float(np.mean([r.cost if r.cost is not None else r.env_steps for r in records]))
+    steps = [r.threshold_steps.get(f"{threshold:g}") for r in records]
+    return float(np.mean([s if s is not None else r.env_steps for s, r in zip(steps, records, strict=True)]))
 
 
-def cap_steps(settings: Settings, task: str) -> int | None:
-    """Where a transfer into `task` stops under `transfer.cap` (None: no cap)."""
+def cap_steps(settings: Settings, task: str, threshold: float | None = None) -> int | None:
+    """Where a transfer into `task` stops under `transfer.cap` unless it reached `threshold`
+    (None: the budget's threshold); None without a cap."""
     if settings.transfer.cap == "none":
         return None
-    cost = scratch_cost(settings, task)
+    cost = scratch_cost(settings, task, threshold)
     if cost is None:
         raise UserError(
             f"transfer.cap={settings.transfer.cap} needs a from-scratch record of '{task}' in {settings.store}; run: "
             f"python -m skill_builder mode=train task={task} store={settings.store}, or set transfer.cap=none"
         )
     return math.ceil(settings.transfer.cap_factor * cost)
+
+
+def stop_cap(settings: Settings, task: str) -> int | None:
+    """Under `budget.stop_at` above the threshold, where a transfer that went on past the
+    threshold stops unless it reached `stop_at`: the target's scratch cost at `stop_at`, so going
+    on costs no more than a scratch run would to get there (None without a cap or `stop_at`)."""
+    stop_at = settings.budget.stop_at
+    if stop_at is None or stop_at <= settings.budget.threshold + 1e-9:
+        return None
+    return cap_steps(settings, task, stop_at)
 
 
 def random_return(settings: Settings, task: str) -> float:
@@ -230,6 +244,7 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
         scratch_reference=reference,
         random_return=random_return(settings, target),
         cap_steps=cap_steps(settings, target),
+        stop_cap=stop_cap(settings, target),
     )
     return train_run(spec, tracker)
 

@@ -56,6 +56,7 @@ class RunSpec:
     scratch_reference: Reference | None = None  # the target's from-scratch curve, for rejection
     random_return: float | None = None  # a uniformly random policy's mean return on the task
     cap_steps: int | None = None  # stop a transfer here unless it reached the threshold (`capped`)
+    stop_cap: int | None = None  # past the threshold, stop here unless it reached budget.stop_at
     save_skill: str = "always"  # always | success | never
     progress_every: int = 20_000
     config: dict[str, Any] = field(default_factory=dict)
@@ -378,6 +379,8 @@ def _callbacks(
         callbacks.append(reject)
     if spec.cap_steps is not None:
         callbacks.append(StopAtCap(curve, spec.cap_steps, budget.threshold))
+    if spec.stop_cap is not None:
+        callbacks.append(StopAtCap(curve, spec.stop_cap, stop_at))
     if tracker is not None:
         callbacks.append(LogToTracker(curve, tracker))
         callbacks.append(LogPPODiagnostics(tracker))
@@ -425,6 +428,7 @@ def _record(
         random_return=spec.random_return,
         collapsed=collapsed,
         cap_steps=spec.cap_steps,
+        stop_cap=spec.stop_cap,
         base_seed=spec.base_seed,
         wall_time=wall,
         steps_per_second=env_steps / max(wall, 1e-9),

@@ -67,3 +67,20 @@ def test_continual_learner_takes_the_threshold_snapshot_of_a_longer_scratch_run(
     assert reused is not None and reused.env_steps == 3000 and reused.skill == snap.id
     assert read_record(out).env_steps == 3000 and pd.read_csv(out / "curve.csv")["env_steps"].max() == 3000
     assert (tmp_path / "own" / snap.id / "model.zip").exists()
+
+
+def test_stop_cap_is_the_scratch_cost_at_stop_at(tmp_path: Path) -> None:
+    from skill_builder.runs import cap_steps, stop_cap
+
+    store = tmp_path / "store"
+    for seed, steps in enumerate(({"0.9": 100, "0.95": 300}, {"0.9": 200, "0.95": None})):
+        record = RunRecord(
+            task="reach-v3", base="scratch", seed=seed, outcome="success", cost=steps["0.9"], env_steps=500,
+            threshold=0.9, threshold_steps=steps,
+        )  # fmt: skip
+        write_record(run_dir(store, "scratch", "reach-v3", seed), record, pd.DataFrame({"env_steps": [500]}))
+    capped = replace(_settings(store, 0.95), transfer=TransferConfig(cap="scratch"))
+    assert cap_steps(capped, "reach-v3") == 150
+    assert stop_cap(capped, "reach-v3") == 400  # seed 1 never reached 0.95: censored at its 500 steps
+    assert stop_cap(replace(capped, budget=replace(capped.budget, stop_at=None)), "reach-v3") is None
+    assert stop_cap(_settings(store, 0.95), "reach-v3") is None  # no cap
