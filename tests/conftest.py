@@ -1,28 +1,76 @@
-"""Shared helpers: run the real CLI in a subprocess, snapshot a store, and a tiny scratch store
-trained once per test session (shared by the xdist workers) that modules copy."""
+"""Shared helpers: run the real CLI in a subprocess or its entry point in this process, snapshot
+a store, and a tiny scratch store trained once per test session (shared by the xdist workers)
+that modules copy; the longest tests are scheduled first."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import os
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
+from typing import TextIO
 
 import pytest
 from filelock import FileLock
 
 ROOT = Path(__file__).resolve().parents[1]
 # tiny runs never reach the threshold, so their skills are bases only with allow_failed_base
-# (and one seed per edge keeps the matrix small)
+# (and one seed per edge keeps the matrix small); a transfer's warm-up is short, its critic fit too
 TINY = [
     "ppo=tiny",
     "budget=tiny",
     "logger=disabled",
     "transfer.warmup_steps=1000",
+    "transfer.warmup_max_epochs=100",
     "transfer.allow_failed_base=true",
     "matrix_seeds=[0]",
 ]
+
+
+# The longest tests of the default suite, longest first. They start first, one per xdist
+# worker in turn (`--dist worksteal` hands worker k the k-th of equal slices of the collection,
+# then lets idle workers take tests from the others' queues), so the short tests are balanced
+# around them instead of one of them starting last and setting the wall time on its own.
+RUN_FIRST = (
+    "tests/test_training.py::test_reach_learns_to_90_percent_with_default_preset",
+    "tests/test_library.py::test_extending_a_finished_run_keeps_its_records_and_skills",
+    "tests/test_library.py::test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root",
+    "tests/test_sweeps.py::test_sweep_with_basic_launcher_gives_the_matrix",
+    "tests/test_resume.py::test_kill_9_then_rerun_resumes_a_continuous_run",
+    "tests/test_library.py::test_a_library_skill_is_the_base_the_plan_gives_it",
+    "tests/test_tracking.py::test_each_multirun_job_is_its_own_run_in_the_sweep_group",
+    "tests/test_tracking.py::test_unreachable_wandb_only_warns",
+)
+
+
+@pytest.hookimpl(trylast=True)  # after `-m` and `-k` have deselected
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {nodeid: i for i, nodeid in enumerate(RUN_FIRST)}
+    first = sorted((item for item in items if item.nodeid in rank), key=lambda item: rank[item.nodeid])
+    rest = iter([item for item in items if item.nodeid not in rank])  # in their own order
+    workers = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    ordered: list[pytest.Item] = []
+    left = len(items)
+    for k in range(workers):  # the slices worksteal deals out, each led by its long tests
+        size = left // (workers - k)
+        lead = first[k::workers]
+        ordered += lead + [next(rest) for _ in range(max(0, size - len(lead)))]
+        left -= size
+    items[:] = ordered + list(rest)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_torch_thread() -> None:
+    """One torch thread in the test processes, as in every run of the app (ppo.torch_threads=1):
+    with one test process per core, more threads only contend (small fits run many times slower)."""
+    import torch
+
+    torch.set_num_threads(1)
 
 
 def cli(*args: str, timeout: float = 600, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
@@ -37,6 +85,69 @@ def cli(*args: str, timeout: float = 600, env: dict[str, str] | None = None) -> 
         cwd="/",
         env=full_env,
     )
+
+
+def cli_in_process(*args: str) -> subprocess.CompletedProcess:
+    """Run `python -m skill_builder ARGS` in this process: its entry point (the Hydra app with the
+    one-line error report) from "/", returning what `cli` would: the exit code, stdout and stderr
+    (with the warnings a fresh interpreter prints). It saves the interpreter start, the imports
+    and Meta-World's task setup (several seconds a call), so the many error checks and the
+    continual, transfer, library and basic-launcher sweep runs use it; `cli` stays for what needs
+    a process of its own: the entry point and its exit code, kill -9 and resume, the scratch
+    store the others are compared with, wandb, the default preset's run and the launchers that
+    start processes."""
+    import hydra._internal.utils as hydra_utils
+
+    from skill_builder.__main__ import run
+
+    out, err = io.StringIO(), io.StringIO()
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+    argv, report = sys.argv, hydra_utils.run_and_report
+    full_error = os.environ.pop("HYDRA_FULL_ERROR", None)
+    code = 0
+    try:
+        with (
+            contextlib.chdir("/"),
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+            warnings.catch_warnings(),
+        ):
+            _fresh_warning_filters(err)
+            sys.argv = ["skill_builder", *args]
+            try:
+                run()
+            except SystemExit as ex:
+                code = ex.code if isinstance(ex.code, int) else int(ex.code is not None)
+    finally:
+        sys.argv, hydra_utils.run_and_report = argv, report
+        if full_error is not None:
+            os.environ["HYDRA_FULL_ERROR"] = full_error
+        for handler in root.handlers:  # the job's console and log-file handlers
+            if handler not in handlers:
+                handler.close()
+        root.handlers[:], root.level = handlers, level
+    return subprocess.CompletedProcess(["skill_builder", *args], code, out.getvalue(), err.getvalue())
+
+
+def _fresh_warning_filters(stream: TextIO) -> None:
+    """A fresh interpreter's warning filters, printing to `stream` (call inside catch_warnings)."""
+    warnings.resetwarnings()
+    for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+        warnings.simplefilter("ignore", category)
+    warnings.filterwarnings("default", category=DeprecationWarning, module="__main__")
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        stream.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+    warnings.showwarning = show
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, float]]:
@@ -55,30 +166,49 @@ def store(tmp_path: Path) -> Path:
     return path
 
 
-SCRATCH_TASKS = ("reach-v3", "drawer-close-v3")
+def shared_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder every xdist worker of this session sees (the session's base temp without xdist)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
 
 
 @pytest.fixture(scope="session")
 def tiny_scratch_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A store with the TINY scratch runs (seed 0) of reach-v3 and drawer-close-v3, trained by the
-    real CLI once per session: the first xdist worker trains it, the others wait and reuse it.
-    Read-only: copy it with `copy_store` before changing anything."""
-    shared = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        shared = shared.parent  # every worker's base temp sits in one session folder
+    """A store with the TINY scratch runs (seed 0) of reach-v3 and drawer-close-v3 (the pair task
+    set), trained by one real `mode=train` CLI call once per session: the first xdist worker
+    trains it, the others wait and reuse it. Read-only: copy it with `copy_store` before changing
+    anything."""
+    shared = shared_dir(tmp_path_factory)
     store = shared / "tiny-scratch-store"
     with FileLock(str(store) + ".lock"):
         if not (store / ".complete").exists():
             shutil.rmtree(store, ignore_errors=True)
-            for task in SCRATCH_TASKS:
-                result = cli("mode=train", f"task={task}", *TINY, f"store={store}", f"outputs={shared / 'outputs'}")
-                assert result.returncode == 0, result.stderr
+            result = cli("mode=train", "task_set=pair", *TINY, f"store={store}", f"outputs={shared / 'outputs'}")
+            assert result.returncode == 0, result.stderr
             (store / ".complete").touch()
     return store
 
 
-def copy_store(source: Path, dest: Path) -> Path:
-    """A private copy of a store at `dest` (its parent is created)."""
+def copy_store(source: Path, dest: Path, tasks: tuple[str, ...] | None = None) -> Path:
+    """A private copy of a store at `dest` (its parent is created); with `tasks`, only the
+    scratch runs and skills of those tasks."""
     dest.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copytree(source, dest, ignore=shutil.ignore_patterns(".complete"))
+    if tasks is None:
+        shutil.copytree(source, dest, ignore=shutil.ignore_patterns(".complete"))
+        return dest
+    for task in tasks:
+        shutil.copytree(source / "runs" / f"scratch__{task}", dest / "runs" / f"scratch__{task}")
+        for skill in (source / "skills").glob(f"{task}__*"):
+            shutil.copytree(skill, dest / "skills" / skill.name)
     return dest
+
+
+def prime_random_returns(store: Path, source: Path) -> Path:
+    """Give `store` the random-policy returns `source` measured (runs/scratch__TASK/random_policy.json,
+    which a scratch run writes once per store and task and reuses after), so a test whose checks
+    do not involve them skips the 8 random episodes per task (the same values: seed 0, goal seed 0)."""
+    for path in source.glob("runs/scratch__*/random_policy.json"):
+        target = store / path.relative_to(source)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, target)
+    return store

@@ -1,5 +1,7 @@
 """Bad input to the real CLI: one `error:` line naming the bad value, exit code 2, no
-traceback, and the store left exactly as it was."""
+traceback, and the store left exactly as it was. Each case runs the Hydra app in this process
+(nothing trains before the error); a few cases also run as real `python -m skill_builder`
+subprocesses, for the entry point and its exit code."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import pytest
 
 from skill_builder.io import write_atomic
 
-from .conftest import TINY, cli, copy_store, snapshot
+from .conftest import TINY, cli, cli_in_process, copy_store, snapshot
 
 PLAN = ["mode=plan", "task_set=pair"]
 TRANSFER = ["mode=transfer", "base=reach-v3", "target=drawer-close-v3"]
@@ -128,11 +130,30 @@ def assert_one_line_error(result, names: str) -> None:
     assert "Traceback" not in result.stderr + result.stdout
 
 
+def _bad_input(world: dict[str, Path], args: list[str]) -> list[str]:
+    """The CLI arguments of one case, against the module's store."""
+    args = [a.format(dir=world["dir"]) for a in args]
+    return [*TINY, f"store={world['store']}", f"outputs={world['outputs']}", *args]
+
+
 @pytest.mark.parametrize(("args", "names"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_is_one_line_error_and_leaves_the_store_alone(world, args, names) -> None:
     before = snapshot(world["store"])
-    args = [a.format(dir=world["dir"]) for a in args]
-    result = cli(*TINY, f"store={world['store']}", f"outputs={world['outputs']}", *args, timeout=120)
+    result = cli_in_process(*_bad_input(world, args))
+    assert_one_line_error(result, names)
+    assert snapshot(world["store"]) == before
+
+
+# one case per kind of failure: a value the app validates, a key Hydra's schema rejects at
+# composition, and a skill the store holds that cannot be used
+SUBPROCESS_CASES = ["unknown-task", "unknown-ppo-key", "skill-with-other-network"]
+
+
+@pytest.mark.parametrize("case", SUBPROCESS_CASES)
+def test_bad_input_through_the_real_entry_point(world, case) -> None:
+    ((args, names),) = [c[1:] for c in CASES if c[0] == case]
+    before = snapshot(world["store"])
+    result = cli(*_bad_input(world, args), timeout=120)
     assert_one_line_error(result, names)
     assert snapshot(world["store"]) == before
 
@@ -145,7 +166,9 @@ def test_corrupted_skill_is_one_line_error(world, tmp_path) -> None:
     data[len(data) // 2] ^= 0xFF
     model.write_bytes(bytes(data))
     before = snapshot(store)
-    result = cli(*TINY, *TRANSFER, "transfer.rejection=false", f"store={store}", f"outputs={tmp_path / 'out'}")
+    result = cli_in_process(
+        *TINY, *TRANSFER, "transfer.rejection=false", f"store={store}", f"outputs={tmp_path / 'out'}"
+    )
     assert_one_line_error(result, "corrupted")
     assert model.parent.name in result.stderr
     assert snapshot(store) == before

@@ -10,9 +10,9 @@ import pytest
 from skill_builder.io import read_json
 from skill_builder.records import read_record, run_dir, write_record
 
-from .conftest import TINY, cli, copy_store, snapshot
+from .conftest import TINY, cli_in_process, copy_store, snapshot
 
-PAIR = ["task_set=pair", *TINY, "evaluation.episodes=2"]
+PAIR = ["task_set=pair", *TINY, "evaluation.episodes=1"]
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> 
             "drawer-close-v3": {"reach-v3": None, "drawer-close-v3": None},
         },
     )
-    result = cli("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    result = cli_in_process("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
     assert result.returncode == 0, result.stderr
     summary = read_json(scratch_store / "continual" / "optimal" / "seed0" / "summary.json")
     assert summary["curriculum"]["parent"] == {"reach-v3": "scratch", "drawer-close-v3": "reach-v3"}
@@ -64,7 +64,7 @@ def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> 
 
     # rerunning the finished run changes nothing
     before = snapshot(scratch_store / "continual")
-    again = cli("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    again = cli_in_process("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
     assert again.returncode == 0 and snapshot(scratch_store / "continual").keys() == before.keys()
 
 
@@ -78,7 +78,7 @@ def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store,
         },
     )
     args = ("curriculum=scratch", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
-    assert cli(*args).returncode == 0
+    assert cli_in_process(*args).returncode == 0
     root = scratch_store / "continual" / "scratch" / "seed0"
     first = read_record(root / "attempts" / "01_scratch__reach-v3")
     # simulate a crash after the first attempt: no summary, second attempt lost
@@ -87,7 +87,7 @@ def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store,
     for p in second.iterdir():
         p.unlink()
     second.rmdir()
-    assert cli(*args).returncode == 0
+    assert cli_in_process(*args).returncode == 0
     assert read_record(root / "attempts" / "01_scratch__reach-v3").created == first.created  # reused
     assert (root / "attempts" / "02_scratch__drawer-close-v3" / "record.json").exists()
     assert (root / "summary.json").exists()
@@ -104,7 +104,7 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
         },
     )
     out = tmp_path / "out"
-    result = cli(
+    result = cli_in_process(
         "mode=plan",
         "curriculum=optimal",
         f"matrix={matrix}",
@@ -134,7 +134,7 @@ def test_plan_mode_writes_curriculum_json(tmp_path) -> None:
 )
 def test_bad_matrices_are_clear_errors(tmp_path, rows, message) -> None:
     matrix = _matrix(tmp_path / "bad.csv", rows)
-    result = cli("mode=plan", f"matrix={matrix}", "logger=disabled", f"store={tmp_path / 'store'}")
+    result = cli_in_process("mode=plan", f"matrix={matrix}", "logger=disabled", f"store={tmp_path / 'store'}")
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
 
@@ -148,7 +148,9 @@ def test_scratch_attempts_reuse_the_identical_store_run(scratch_store, tmp_path)
             "drawer-close-v3": {"reach-v3": None},
         },
     )
-    result = cli("curriculum=scratch", *PAIR, "seed=0", f"matrix={matrix}", f"store={scratch_store}", "force=true")
+    result = cli_in_process(
+        "curriculum=scratch", *PAIR, "seed=0", f"matrix={matrix}", f"store={scratch_store}", "force=true"
+    )
     assert result.returncode == 0, result.stderr
     root = scratch_store / "continual" / "scratch" / "seed0"
     stored = read_record(run_dir(scratch_store, "scratch", "reach-v3", 0))

@@ -6,7 +6,7 @@ import shutil
 
 from skill_builder.records import read_record
 
-from .conftest import cli
+from .conftest import cli_in_process
 from .test_continual import PAIR, _matrix, scratch_store  # noqa: F401  (a fixture)
 
 
@@ -20,13 +20,13 @@ def test_an_attempt_whose_skill_is_missing_runs_again(scratch_store, tmp_path) -
         },
     )
     args = ("curriculum=scratch", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
-    assert cli(*args).returncode == 0
+    assert cli_in_process(*args).returncode == 0
     root = scratch_store / "continual" / "scratch" / "seed0"
     first = read_record(root / "attempts" / "01_scratch__reach-v3")
     # a clone: the records are there, the skills (ignored by git) and the summary are not
     (root / "summary.json").unlink()
     shutil.rmtree(root / "skills")
-    result = cli(*args)
+    result = cli_in_process(*args)
     assert result.returncode == 0, result.stderr
     assert "is missing; running it again" in result.stdout + result.stderr
     aside = [p.name for p in (root / "attempts").iterdir() if ".replaced-" in p.name]

@@ -17,26 +17,24 @@ from skill_builder.io import read_json, write_json
 from skill_builder.library import reached_threshold
 from skill_builder.records import RunRecord, read_record, run_dir
 
-from .conftest import TINY, cli, snapshot
+from .conftest import TINY, cli_in_process, copy_store, prime_random_returns, snapshot
 
-RUN = [*TINY, "evaluation.episodes=2", "jobs=1"]
+RUN = [*TINY, "evaluation.episodes=1", "jobs=1"]
 PAIR = ["reach-v3", "drawer-close-v3"]
 DEMO = ["reach-v3", "drawer-close-v3", "window-open-v3"]
 
 
 @pytest.fixture(scope="module")
-def source(tmp_path_factory) -> Path:
-    """A store holding one tiny reach-v3 skill (which, like every tiny skill, failed)."""
-    store = tmp_path_factory.mktemp("library_source") / "store"
-    result = cli("mode=train", "task=reach-v3", *TINY, f"store={store}")
-    assert result.returncode == 0, result.stderr
-    return store
+def source(tiny_scratch_store) -> Path:
+    """A store holding a tiny reach-v3 skill (which, like every tiny skill, failed); read-only."""
+    return tiny_scratch_store
 
 
 def make_library(source: Path, where: Path, outcome: str = "success") -> tuple[Path, str]:
-    """A copy of the source's skill library whose reach-v3 skill says it ended as `outcome`
-    (tiny budgets never reach the threshold); returns the folder and the skill id."""
-    shutil.copytree(source / "skills", where)
+    """A skill library holding a copy of the source's reach-v3 skill, which says it ended as
+    `outcome` (tiny budgets never reach the threshold); returns the folder and the skill id."""
+    (skill,) = (source / "skills").glob("reach-v3__*")
+    shutil.copytree(skill, where / skill.name)
     (meta_path,) = where.glob("reach-v3__*/meta.json")
     meta = read_json(meta_path)
     meta.update(outcome=outcome, success_rate=1.0 if outcome == "success" else 0.0)
@@ -65,8 +63,11 @@ def planned(store: Path, tasks: list[str], held: dict[str, str], learned: dict[s
 def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(source, tmp_path) -> None:
     library, skill_id = make_library(source, tmp_path / "library")
     before = digests(library)
-    store = tmp_path / "store"
-    result = cli("task_set=demo", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}")
+    # drawer-close-v3's scratch run is in the store already; window-open-v3's is run here
+    store = copy_store(source, tmp_path / "store", tasks=("drawer-close-v3",))
+    result = cli_in_process(
+        "task_set=demo", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}"
+    )
     assert result.returncode == 0, result.stderr
     root = store / "continual" / "optimal" / "seed0"
     summary = read_json(root / "summary.json")
@@ -111,7 +112,7 @@ def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(so
 
     # rerunning the finished run changes nothing
     kept = digests(root / "attempts") | digests(store / "runs")
-    again = cli("task_set=demo", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}")
+    again = cli_in_process("task_set=demo", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}")
     assert again.returncode == 0, again.stderr
     assert digests(root / "attempts") | digests(store / "runs") == kept
     assert read_json(root / "summary.json")["totals"] == summary["totals"]
@@ -127,8 +128,8 @@ def test_a_library_skill_is_the_base_the_plan_gives_it(source, tmp_path) -> None
     )
     frame.index.name = "base"
     frame.to_csv(matrix)
-    store = tmp_path / "store"
-    result = cli(
+    store = prime_random_returns(tmp_path / "store", source)
+    result = cli_in_process(
         "task_set=pair",
         *RUN,
         "transfer.rejection=false",
@@ -165,7 +166,8 @@ def test_a_bad_library_is_one_line_error_and_nothing_is_written(source, tmp_path
     store = tmp_path / "store"
     store.mkdir()
     before, lib_before = snapshot(store), (digests(library) if library.exists() else {})
-    result = cli("task_set=pair", *RUN, *extra, f"library={library}", f"store={store}", f"outputs={tmp_path / 'o'}")
+    args = ["task_set=pair", *RUN, *extra, f"library={library}", f"store={store}", f"outputs={tmp_path / 'o'}"]
+    result = cli_in_process(*args)
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert result.returncode == 2, result.stderr
     assert len(lines) == 1 and lines[0].startswith("error:"), result.stderr
@@ -182,8 +184,8 @@ def test_a_bad_library_is_one_line_error_and_nothing_is_written(source, tmp_path
 
 def test_a_skipped_library_skill_is_learned_anew(source, tmp_path) -> None:
     library, skill_id = make_library(source, tmp_path / "library", "budget")
-    store = tmp_path / "store"
-    result = cli(
+    store = prime_random_returns(tmp_path / "store", source)
+    result = cli_in_process(
         "task_set.tasks=[reach-v3]",
         "curriculum=scratch",
         *RUN,
@@ -201,9 +203,10 @@ def test_a_skipped_library_skill_is_learned_anew(source, tmp_path) -> None:
     assert len(summary["per_task"]["reach-v3"]["attempts"]) == 1
 
 
-def test_extending_a_finished_run_keeps_its_records_and_skills(tmp_path) -> None:
-    store, out = tmp_path / "store", tmp_path / "out"
-    first = cli("task_set=pair", *RUN, f"store={store}", f"outputs={out}")
+def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_store, tmp_path) -> None:
+    # the store starts with the pair's scratch runs; the first run measures the transfers
+    store, out = copy_store(tiny_scratch_store, tmp_path / "store"), tmp_path / "out"
+    first = cli_in_process("task_set=pair", *RUN, f"store={store}", f"outputs={out}")
     assert first.returncode == 0, first.stderr
     root = store / "continual" / "optimal" / "seed0"
     old = read_json(root / "summary.json")
@@ -213,7 +216,7 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tmp_path) -> None
     }
     kept["store skills"] = digests(store / "skills")
 
-    second = cli("task_set=demo", *RUN, f"store={store}", f"outputs={out}")
+    second = cli_in_process("task_set=demo", *RUN, f"store={store}", f"outputs={out}")
     assert second.returncode == 0, second.stderr
     summary = read_json(root / "summary.json")
     # what the first phase learned stays, file for file
@@ -249,11 +252,11 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tmp_path) -> None
     # rerunning either command changes nothing; a task set without the learned tasks is refused
     done = digests(root)
     for task_set in ("task_set=demo", "task_set=pair"):
-        assert cli(task_set, *RUN, f"store={store}", f"outputs={out}").returncode == 0
+        assert cli_in_process(task_set, *RUN, f"store={store}", f"outputs={out}").returncode == 0
     assert {k: v for k, v in digests(root).items() if not k.endswith(".png")} == {
         k: v for k, v in done.items() if not k.endswith(".png")
     }
-    other = cli("task_set.tasks=[reach-v3,window-close-v3]", *RUN, f"store={store}", f"outputs={out}")
+    other = cli_in_process("task_set.tasks=[reach-v3,window-close-v3]", *RUN, f"store={store}", f"outputs={out}")
     assert other.returncode == 2 and "which the task set lacks" in other.stderr
 
 
@@ -298,5 +301,5 @@ def test_which_skills_reached_the_threshold(meta, reached) -> None:
 
 
 def test_library_outside_the_continual_mode_is_an_error(tmp_path) -> None:
-    result = cli("mode=train", "task=reach-v3", *TINY, f"library={tmp_path}", f"store={tmp_path / 'store'}")
+    result = cli_in_process("mode=train", "task=reach-v3", *TINY, f"library={tmp_path}", f"store={tmp_path / 'store'}")
     assert result.returncode == 2 and "library=" in result.stderr

@@ -18,7 +18,7 @@ from stable_baselines3 import PPO
 from skill_builder.io import read_json
 from skill_builder.records import read_curve, read_record, run_dir
 
-from .conftest import cli
+from .conftest import TINY, cli, cli_in_process, prime_random_returns
 
 LONG = [
     "mode=train",
@@ -26,14 +26,15 @@ LONG = [
     "ppo=tiny",
     "logger=disabled",
     "budget=tiny",
-    "budget.max_steps=16000",
-    "budget.checkpoint_every=3000",
+    "budget.max_steps=6000",
+    "budget.checkpoint_every=2000",
     "budget.threshold=1.0",
     "budget.success_window=40",
 ]
 
 
-def test_kill_9_then_rerun_resumes_a_continuous_run(store) -> None:
+def test_kill_9_then_rerun_resumes_a_continuous_run(tiny_scratch_store, store) -> None:
+    prime_random_returns(store, tiny_scratch_store)
     args = [*LONG, f"store={store}"]
     directory = run_dir(store, "scratch", "reach-v3", 0)
     proc = subprocess.Popen(
@@ -61,7 +62,7 @@ def test_kill_9_then_rerun_resumes_a_continuous_run(store) -> None:
     curve = read_curve(directory)
     steps = curve["env_steps"].to_numpy()
     assert (np.diff(steps) > 0).all(), "a step was counted twice"
-    assert record.env_steps == 16000 and record.outcome == "budget"
+    assert record.env_steps == 6000 and record.outcome == "budget"
     # the curve up to the checkpoint is exactly what the killed run had recorded
     before = pd.DataFrame(state["curve"]["rows"])
     pd.testing.assert_frame_equal(
@@ -73,11 +74,11 @@ def test_kill_9_then_rerun_resumes_a_continuous_run(store) -> None:
     assert not (directory / "checkpoint").exists()  # cleaned up once the record is written
 
 
-def test_same_seed_same_curve_and_weights(tmp_path) -> None:
-    args = ["mode=train", "task=reach-v3", "ppo=tiny", "budget=tiny", "logger=disabled"]
-    stores = [tmp_path / "a", tmp_path / "b"]
-    for s in stores:
-        assert cli(*args, f"store={s}").returncode == 0
+def test_same_seed_same_curve_and_weights(tiny_scratch_store, tmp_path) -> None:
+    # the session's store was trained by the same command in a fresh interpreter; this run is
+    # made in the test's process, after whatever ran in it before
+    stores = [tiny_scratch_store, prime_random_returns(tmp_path / "store", tiny_scratch_store)]
+    assert cli_in_process("mode=train", "task=reach-v3", *TINY, f"store={stores[1]}").returncode == 0
     curves = [read_curve(run_dir(s, "scratch", "reach-v3", 0)).drop(columns="wall_time") for s in stores]
     pd.testing.assert_frame_equal(*curves)
     params = []

@@ -7,28 +7,30 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 
 import pandas as pd
 import pytest
 
 from skill_builder.costs import load_records
 
-from .conftest import TINY, cli, snapshot
+from .conftest import TINY, cli, cli_in_process, prime_random_returns, snapshot
 
-PAIR = ["task_set=pair", *TINY, "budget.threshold=0.5", "budget.success_window=2"]
+# two PPO iterations per run (one after a transfer's warm-up) are enough for the matrix
+PAIR = ["task_set=pair", *TINY, "budget.threshold=0.5", "budget.success_window=2", "budget.max_steps=2000"]
 TASKS = ["reach-v3", "drawer-close-v3"]
 
 
-def _sweep(store, launcher: list[str], outputs) -> None:
+def _sweep(store, launcher: list[str], outputs, run: Callable[..., subprocess.CompletedProcess] = cli) -> None:
     common = [*PAIR, f"store={store}", f"outputs={outputs}", *launcher]
-    first = cli("-m", "sweep=scratch", *common)
+    first = run("-m", "sweep=scratch", *common)
     assert first.returncode == 0, first.stderr[-2000:]
-    second = cli("-m", "sweep=pairs", *common)
+    second = run("-m", "sweep=pairs", *common)
     assert second.returncode == 0, second.stderr[-2000:]
 
 
 def _check_matrix(store, outputs) -> pd.DataFrame:
-    result = cli("mode=matrix", *PAIR, f"store={store}", f"outputs={outputs}")
+    result = cli_in_process("mode=matrix", *PAIR, f"store={store}", f"outputs={outputs}")
     assert result.returncode == 0, result.stderr
     costs = pd.read_csv(store / "matrix" / "costs.csv", index_col="base")
     assert list(costs.index) == ["scratch", *TASKS] and list(costs.columns) == TASKS
@@ -39,13 +41,15 @@ def _check_matrix(store, outputs) -> pd.DataFrame:
     return costs
 
 
-def test_sweep_with_basic_launcher_gives_the_matrix(tmp_path) -> None:
-    store, outputs = tmp_path / "store", tmp_path / "out"
-    _sweep(store, [], outputs)
+def test_sweep_with_basic_launcher_gives_the_matrix(tiny_scratch_store, tmp_path) -> None:
+    # Hydra's basic launcher runs the jobs one after the other in the app's own process, so
+    # this process serves as well (the launchers that start processes are the slow tests)
+    store, outputs = prime_random_returns(tmp_path / "store", tiny_scratch_store), tmp_path / "out"
+    _sweep(store, [], outputs, run=cli_in_process)
     _check_matrix(store, outputs)
     # rerunning the whole sweep is a no-op: every record exists
     before = snapshot(store / "runs")
-    again = cli("-m", "sweep=pairs", *PAIR, f"store={store}", f"outputs={outputs}")
+    again = cli_in_process("-m", "sweep=pairs", *PAIR, f"store={store}", f"outputs={outputs}")
     assert again.returncode == 0 and snapshot(store / "runs") == before
 
 

@@ -12,9 +12,10 @@ from typing import Any
 from skill_builder.records import read_record, run_dir
 from skill_builder.tracking import Tracker
 
-from .conftest import TINY, cli
+from .conftest import TINY, cli, prime_random_returns
 
-TRAIN = ["mode=train", *[a for a in TINY if not a.startswith("logger=")]]
+# two PPO iterations are enough to log curve rows
+TRAIN = ["mode=train", *[a for a in TINY if not a.startswith("logger=")], "budget.max_steps=2000"]
 
 
 def wandb_env(tmp_path: Path) -> dict[str, str]:
@@ -68,8 +69,9 @@ def offline_run(directory: Path) -> dict[str, Any]:
     return run
 
 
-def test_offline_run_holds_name_config_and_history(tmp_path) -> None:
+def test_offline_run_holds_name_config_and_history(tiny_scratch_store, tmp_path) -> None:
     out = tmp_path / "out"
+    prime_random_returns(out / "store", tiny_scratch_store)
     result = cli(*TRAIN, "task=reach-v3", f"outputs={out}", f"store={out / 'store'}", env=wandb_env(tmp_path))
     assert result.returncode == 0, result.stderr
     (directory,) = (out / "wandb").glob("offline-run-*")
@@ -79,17 +81,18 @@ def test_offline_run_holds_name_config_and_history(tmp_path) -> None:
     assert run["group"] == ""  # a single run has no sweep group
     config = run["config"]
     assert config["mode"]["name"] == "train" and config["task"] == "reach-v3" and config["seed"] == 0
-    assert config["budget"]["max_steps"] == 5000 and config["logger"]["mode"] == "offline"
+    assert config["budget"]["max_steps"] == 2000 and config["logger"]["mode"] == "offline"
     rows = [row for row in run["history"] if "train/success_rate" in row]
     assert rows and all("env_steps" in row for row in rows)
     steps = [row["env_steps"] for row in rows]
-    assert steps == sorted(steps) and steps[-1] <= 5000
+    assert steps == sorted(steps) and steps[-1] <= 2000
     record = read_record(run_dir(out / "store", "scratch", "reach-v3", 0))
     assert run["summary"]["env_steps"] == record.env_steps and run["summary"]["outcome"] == record.outcome
 
 
-def test_unreachable_wandb_only_warns(tmp_path) -> None:
+def test_unreachable_wandb_only_warns(tiny_scratch_store, tmp_path) -> None:
     out = tmp_path / "out"
+    prime_random_returns(out / "store", tiny_scratch_store)
     env = {
         **wandb_env(tmp_path),
         "WANDB_BASE_URL": "http://127.0.0.1:9",  # nothing listens there
@@ -99,7 +102,7 @@ def test_unreachable_wandb_only_warns(tmp_path) -> None:
         *TRAIN,
         "task=reach-v3",
         "logger=online",
-        "logger.init_timeout=5",
+        "logger.init_timeout=2",
         f"outputs={out}",
         f"store={out / 'store'}",
         env=env,
@@ -129,8 +132,9 @@ def test_tracker_whose_init_fails_is_a_no_op(tmp_path, monkeypatch, caplog) -> N
     assert tracker.run is None
 
 
-def test_each_multirun_job_is_its_own_run_in_the_sweep_group(tmp_path) -> None:
+def test_each_multirun_job_is_its_own_run_in_the_sweep_group(tiny_scratch_store, tmp_path) -> None:
     out = tmp_path / "out"
+    prime_random_returns(out / "store", tiny_scratch_store)
     result = cli(
         "-m",
         *TRAIN,

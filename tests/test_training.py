@@ -13,12 +13,12 @@ from skill_builder.config import PPOConfig
 from skill_builder.records import read_curve, read_record, run_dir
 from skill_builder.training import build_model
 
-from .conftest import TINY, cli
+from .conftest import TINY, cli, cli_in_process, copy_store
 
 
-def test_tiny_train_run_writes_record_curve_and_loadable_skill(store) -> None:
-    result = cli("mode=train", "task=reach-v3", *TINY, f"store={store}")
-    assert result.returncode == 0, result.stderr
+def test_tiny_train_run_writes_record_curve_and_loadable_skill(tiny_scratch_store) -> None:
+    # the session's store holds what `mode=train` with the TINY settings wrote
+    store = tiny_scratch_store
     directory = run_dir(store, "scratch", "reach-v3", 0)
     record = read_record(directory)
     assert record.task == "reach-v3" and record.base == "scratch" and record.seed == 0
@@ -36,11 +36,11 @@ def test_tiny_train_run_writes_record_curve_and_loadable_skill(store) -> None:
     assert np.load(skill_dir / "obs_rms.npz")["mean"].shape == (39,)
 
 
-def test_rerun_skips_a_finished_record(store) -> None:
+def test_rerun_skips_a_finished_record(tiny_scratch_store, tmp_path) -> None:
+    store = copy_store(tiny_scratch_store, tmp_path / "store")  # made by the same command
     args = ("mode=train", "task=reach-v3", *TINY, f"store={store}")
-    assert cli(*args).returncode == 0
     first = (run_dir(store, "scratch", "reach-v3", 0) / "record.json").read_text()
-    again = cli(*args)
+    again = cli_in_process(*args)
     assert again.returncode == 0 and "skipping" in again.stdout + again.stderr
     assert (run_dir(store, "scratch", "reach-v3", 0) / "record.json").read_text() == first
 
@@ -104,9 +104,9 @@ def test_reach_learns_to_90_percent_with_default_preset(store) -> None:
     assert "steps to 0.9 success: " + str(record.cost) in result.stdout
 
 
-def test_different_seeds_different_curves(store) -> None:
-    for seed in (0, 1):
-        assert cli("mode=train", "task=reach-v3", *TINY, f"seed={seed}", f"store={store}").returncode == 0
+def test_different_seeds_different_curves(tiny_scratch_store, tmp_path) -> None:
+    store = copy_store(tiny_scratch_store, tmp_path / "store")  # holds seed 0
+    assert cli_in_process("mode=train", "task=reach-v3", *TINY, "seed=1", f"store={store}").returncode == 0
     a = read_curve(run_dir(store, "scratch", "reach-v3", 0))
     b = read_curve(run_dir(store, "scratch", "reach-v3", 1))
     assert not np.allclose(a["mean_return"], b["mean_return"])

@@ -17,7 +17,7 @@ from skill_builder.rejection import Reference, RejectionRule, replay
 from skill_builder.training import build_model
 from skill_builder.warmup import mc_returns, warm_up_value_function
 
-from .conftest import TINY, cli, copy_store, snapshot
+from .conftest import TINY, cli_in_process, copy_store, snapshot
 
 
 def test_mc_returns_bootstrap_at_truncation_and_batch_end() -> None:
@@ -125,11 +125,12 @@ def trained_store(tmp_path_factory, tiny_scratch_store):
 def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> None:
     base = read_record(run_dir(trained_store, "scratch", "reach-v3", 0))
     base_files = {p.name: file_sha256(p) for p in (trained_store / "skills" / base.skill).iterdir()}
-    result = cli(
+    result = cli_in_process(
         "mode=transfer",
         "base=reach-v3",
         "target=drawer-close-v3",
         *TINY,
+        "budget.max_steps=2000",  # the warm-up and one PPO iteration
         "transfer.rejection=false",
         f"store={trained_store}",
     )
@@ -142,7 +143,7 @@ def test_transfer_runs_warmup_and_keeps_base_skill_untouched(trained_store) -> N
 
 
 def test_diagonal_transfer_trains_at_least_one_iteration(trained_store) -> None:
-    result = cli(
+    result = cli_in_process(
         "mode=transfer",
         "base=reach-v3",
         "target=reach-v3",
@@ -164,7 +165,7 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
     record.seed = 1
     fake = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [100, 200], "mean_return": [1e9, 1e9]})
     write_record(directory, record, fake)
-    result = cli(
+    result = cli_in_process(
         "mode=transfer",
         "base=reach-v3",
         "target=drawer-close-v3",
@@ -184,20 +185,20 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
 
 def test_missing_base_skill_names_the_command(store) -> None:
     before = snapshot(store)
-    result = cli("mode=transfer", "base=window-open-v3", "target=drawer-open-v3", *TINY, f"store={store}")
+    result = cli_in_process("mode=transfer", "base=window-open-v3", "target=drawer-open-v3", *TINY, f"store={store}")
     assert result.returncode == 2
     assert "mode=train task=window-open-v3" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert snapshot(store) == before
 
 
 def test_missing_scratch_record_is_a_clear_error(trained_store) -> None:
-    result = cli("mode=transfer", "base=reach-v3", "target=push-v3", *TINY, f"store={trained_store}")
+    result = cli_in_process("mode=transfer", "base=reach-v3", "target=push-v3", *TINY, f"store={trained_store}")
     assert result.returncode == 2 and "transfer.rejection=false" in result.stderr
 
 
 def test_failed_base_is_refused_unless_allowed(trained_store) -> None:
     before = snapshot(trained_store)
-    result = cli(
+    result = cli_in_process(
         "mode=transfer",
         "base=reach-v3",
         "target=drawer-close-v3",
@@ -219,7 +220,7 @@ def test_capped_transfer_stops_at_the_target_scratch_cost(trained_store) -> None
     record.seed, record.cost, record.env_steps, record.outcome = 1, 2000, 2000, "success"
     curve = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [2, 4], "mean_return": [0.0, 0.0]})
     write_record(run_dir(trained_store, "scratch", "reach-v3", 1), record, curve)
-    result = cli(
+    result = cli_in_process(
         "mode=transfer",
         "base=drawer-close-v3",
         "target=reach-v3",
