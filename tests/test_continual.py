@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import shutil
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -68,7 +70,8 @@ def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> 
     assert again.returncode == 0 and snapshot(scratch_store / "continual").keys() == before.keys()
 
 
-def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store, tmp_path) -> None:
+def _scratch_curriculum(store: Path, tmp_path: Path) -> tuple[tuple[str, ...], Path]:
+    """Run the scratch curriculum of the pair into `store`; its arguments and its folder."""
     matrix = _matrix(
         tmp_path / "costs.csv",
         {
@@ -77,9 +80,13 @@ def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store,
             "drawer-close-v3": {"reach-v3": None},
         },
     )
-    args = ("curriculum=scratch", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
+    args = ("curriculum=scratch", *PAIR, f"matrix={matrix}", f"store={store}")
     assert cli_in_process(*args).returncode == 0
-    root = scratch_store / "continual" / "scratch" / "seed0"
+    return args, store / "continual" / "scratch" / "seed0"
+
+
+def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store, tmp_path) -> None:
+    args, root = _scratch_curriculum(scratch_store, tmp_path)
     first = read_record(root / "attempts" / "01_scratch__reach-v3")
     # simulate a crash after the first attempt: no summary, second attempt lost
     (root / "summary.json").unlink()
@@ -161,3 +168,20 @@ def test_scratch_attempts_reuse_the_identical_store_run(scratch_store, tmp_path)
     assert summary["totals"]["env_steps"] == sum(
         read_record(run_dir(scratch_store, "scratch", t, 0)).env_steps for t in ("reach-v3", "drawer-close-v3")
     )
+
+
+def test_an_attempt_whose_skill_is_missing_runs_again(tmp_path_factory, tiny_scratch_store, tmp_path) -> None:
+    """A clone of the repository holds a continual run's records but not its skills (.gitignore)."""
+    store = copy_store(tiny_scratch_store, tmp_path_factory.mktemp("clone") / "store")
+    args, root = _scratch_curriculum(store, tmp_path)
+    first = read_record(root / "attempts" / "01_scratch__reach-v3")
+    (root / "summary.json").unlink()
+    shutil.rmtree(root / "skills")
+    result = cli_in_process(*args)
+    assert result.returncode == 0, result.stderr
+    assert "is missing; running it again" in result.stdout + result.stderr
+    aside = [p.name for p in (root / "attempts").iterdir() if ".replaced-" in p.name]
+    assert len(aside) == 2 and all(name.startswith(("01_", "02_")) for name in aside)
+    again = read_record(root / "attempts" / "01_scratch__reach-v3")
+    assert again.env_steps == first.env_steps and (root / "skills" / again.skill / "meta.json").exists()
+    assert (root / "summary.json").exists()
