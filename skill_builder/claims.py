@@ -33,6 +33,7 @@ class Evidence:
     rejection: pd.DataFrame | None = None  # ablations.rejection_table
     forgetting: pd.DataFrame | None = None  # metrics.forgetting rows of every run
     reps: int = metrics.BOOTSTRAP_REPS
+    planned_ratio: float | None = None  # optimal / scratch of the plans on the pooled matrix
 
 
 def _totals(ev: Evidence, rule: str) -> np.ndarray:
@@ -87,6 +88,8 @@ def _frontier_row(ev: Evidence) -> dict[str, str]:
     ratios = (means["optimal"] / means["scratch"]).dropna()
     listed = ", ".join(f"{t:g}: {v:.2f}" for t, v in ratios.items())
     ok = bool((ratios < 1).all())
+    if ev.planned_ratio is not None:
+        listed += f" (per-seed matrices); {ev.planned_ratio:.2f} at {ev.threshold:g} on the pooled matrix"
     return dict(
         claim=claim,
         measured=f"predicted optimal / scratch {listed}",

@@ -156,6 +156,7 @@ def build_report(
     ]
 
     plans: dict[str, Any] = {}
+    planned_ratio = None
     weights = None
     pred_stats = None
     if records:
@@ -207,6 +208,16 @@ def build_report(
             md += ["## Planned curricula", ""]
             for rule, c in plans.items():
                 md += [f"**{rule}** (predicted {c.predicted_cost:,.0f} env steps)", "", "```", c.render(), "```", ""]
+            scratch_total = float(weights.loc[SCRATCH, tasks].sum())
+            planned_ratio = plans["optimal"].predicted_cost / scratch_total
+            md += [
+                f"All from scratch: {scratch_total:,.0f} env steps. On this pooled matrix (every seed's "
+                f"records; what the continual learner plans on) optimal / scratch = {planned_ratio:.2f}, "
+                f"pessimal / scratch = {plans['pessimal'].predicted_cost / scratch_total:.2f}. The frontier "
+                "below plans on each record seed's own matrix instead (its spread is the training seeds'), "
+                "which favours the optimal rule: a minimum over single noisy samples is biased low.",
+                "",
+            ]
         except UserError as ex:
             log.warning("no curriculum trees: %s", ex)
         censor = budget if cost_model == "paper" else None
@@ -299,7 +310,7 @@ def build_report(
         ablation = ablations.ablation_table(store, records, tasks, threshold, reps=reps)
         rejection = ablations.rejection_table(store, summaries, threshold, reps=reps)
         md += _ablation_md(ablation, rejection, out)
-    evidence = Evidence(threshold, summaries, pred_stats, table, ablation, rejection, forgetting, reps)
+    evidence = Evidence(threshold, summaries, pred_stats, table, ablation, rejection, forgetting, reps, planned_ratio)
     claims = claims_table(evidence)
     claims.to_csv(out / "claims.csv", index=False)
     md += ["## The paper's claims, checked", "", metrics.to_markdown(claims), ""]
