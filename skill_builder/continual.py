@@ -133,7 +133,10 @@ def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, libr
     if record.cost is not None and record.env_steps > record.cost:
         curve = curve[curve["env_steps"] <= record.cost]
         cut = {t: s for t, s in record.threshold_steps.items() if s is not None and s <= record.cost}
-        record = replace(record, env_steps=int(record.cost), skill=skill.id, threshold_steps=cut)
+        record = replace(record, env_steps=int(record.cost), threshold_steps=cut)
+    # the attempt's skill is the one copied: the threshold snapshot even when the run ended at
+    # that very step (then record.skill is its final save, a different folder)
+    record = replace(record, skill=skill.id)
     write_record(out, record, curve)
     log.info("scratch attempt %s: reusing the identical run %s", out.name, source)
     return record

@@ -68,6 +68,13 @@ def test_continual_learner_takes_the_threshold_snapshot_of_a_longer_scratch_run(
     assert read_record(out).env_steps == 3000 and pd.read_csv(out / "curve.csv")["env_steps"].max() == 3000
     assert (tmp_path / "own" / snap.id / "model.zip").exists()
 
+    # a run that reached 0.9 and 0.95 at the same step: nothing to cut, the attempt's skill is
+    # still the 0.9 snapshot it copies
+    same_step = replace(record, env_steps=3000, threshold_steps={"0.9": 3000, "0.95": 3000})
+    write_record(run_dir(store, "scratch", "reach-v3", 0), same_step, curve[curve.env_steps <= 3000])
+    reused = _reuse_scratch_run(learner, "reach-v3", 0, tmp_path / "attempt2", SkillLibrary(tmp_path / "own2"))
+    assert reused is not None and reused.skill == snap.id and (tmp_path / "own2" / snap.id).is_dir()
+
 
 def test_stop_cap_is_the_scratch_cost_at_stop_at(tmp_path: Path) -> None:
     from skill_builder.runs import cap_steps, stop_cap
