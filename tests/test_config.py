@@ -55,3 +55,10 @@ def test_unknown_key_is_an_error() -> None:
 def test_wrong_type_is_an_error() -> None:
     with pytest.raises(ConfigCompositionException):
         _compose(["ppo.n_envs=four"])
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+def test_every_experiment_composes_and_validates(name: str) -> None:
+    cfg = _compose([f"experiment={name}"])
+    OmegaConf.to_container(cfg, resolve=True)
+    validate(cfg)
