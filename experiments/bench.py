@@ -7,9 +7,12 @@
 For every task, one after another and each in a fresh subprocess (no shared caches or threads):
 
 1. raw:      random actions through the trainer's vec env layout (PPOConfig().n_envs envs from make_vec_env),
-   raw_norm: the same wrapped in VecNormalize like the trainer; resets included, setup excluded;
+   raw_stock: the same on Meta-World's and SB3's own code (skill_builder.fast_env disabled),
+   raw_norm: the raw layout wrapped in VecNormalize like the trainer; resets included, setup excluded;
 2. train:    skill_builder.training.train_run with the default PPO preset and a budget it never stops early;
-3. sb3:      plain stable_baselines3.PPO with the same hyperparameters, VecNormalize and no callbacks;
+3. sb3:      plain stable_baselines3.PPO with the same hyperparameters, VecNormalize and no callbacks, on the
+             stock code (fast_env disabled): what a plain SB3 user gets;
+   sb3_fast: the same PPO on skill-builder's env (fast_env on): train/sb3_fast is the PPO side's share;
 4. transfer: a whole transfer into the task (clone of a drawer-close-v3 skill, value warm-up, fine-tuning,
              rejection off) of the same env steps as `train` (warm-up included), against that scratch run;
 5. sweep:    two `train` jobs of the task (seeds 0 and 1) started together, against the solo `train` job;
@@ -51,21 +54,26 @@ if str(PROJECT_ROOT) not in sys.path:
 DEFAULT_TASKS = ("reach-v3", "pick-place-v3")
 DEFAULT_OUT = PROJECT_ROOT / "outputs" / "bench" / "bench.json"
 TRAIN_STEPS, RAW_STEPS, QUICK_STEPS, PROFILE_STEPS = 40_000, 20_000, 4_000, 20_000
-KINDS = ("raw", "raw_norm", "train", "sb3", "transfer")
+KINDS = ("raw", "raw_stock", "raw_norm", "train", "sb3", "sb3_fast", "transfer")
 BASE_TASK, BASE_STEPS = "drawer-close-v3", 8_000  # the transfers' base skill (trained, not timed)
 LABELS = {
     "raw": "raw DummyVecEnv",
+    "raw_stock": "raw DummyVecEnv, stock code",
     "raw_norm": "raw DummyVecEnv+VecNormalize",
     "train": "skill-builder train_run",
-    "sb3": "plain SB3 PPO",
+    "sb3": "plain SB3 PPO, stock code",
+    "sb3_fast": "plain SB3 PPO, fast env",
     "transfer": "transfer, warm-up included",
     "sweep0": "sweep job A (parallel)",
     "sweep1": "sweep job B (parallel)",
 }
-# (name, numerator, denominator or "sweep", target): training >= 0.8 x raw, >= 1.2 x plain SB3, sweep >= 1.8x.
+# (name, numerator, denominator or "sweep", target or None): training >= 0.8 x raw, >= 1.2 x plain SB3,
+# sweep >= 1.8x; the rest are informational (where a gain comes from).
 TARGETS = (
     ("train/raw", "train", "raw", 0.8),
     ("train/sb3", "train", "sb3", 1.2),
+    ("train/sb3_fast (PPO side)", "train", "sb3_fast", None),
+    ("raw/raw_stock (env side)", "raw", "raw_stock", None),
     ("sweep speed-up", "sweep", "train", 1.8),
 )
 RESULT_TAG = "BENCH_RESULT "
@@ -102,13 +110,16 @@ def _normalized(venv: Any, ppo: Any) -> Any:
     )
 
 
-def _measure_raw(task: str, steps: int, seed: int, normalize: bool) -> dict[str, Any]:
+def _measure_raw(task: str, steps: int, seed: int, normalize: bool, stock: bool = False) -> dict[str, Any]:
     """Step the trainer's vec env with uniform random actions; resets included, construction excluded."""
     import numpy as np
 
+    from skill_builder import fast_env
     from skill_builder.config import PPOConfig
     from skill_builder.envs import make_vec_env
 
+    if stock:
+        fast_env.disable()
     ppo = PPOConfig()
     t0 = time.perf_counter()
     venv = make_vec_env(task, seed, ppo.n_envs, ppo.vec_env)
@@ -225,15 +236,19 @@ def _measure_train(task: str, steps: int, seed: int, base_store: Path | None = N
     }
 
 
-def _measure_sb3(task: str, steps: int, seed: int) -> dict[str, Any]:
-    """Plain SB3 PPO with the preset's hyperparameters, the same VecNormalize'd env and no callbacks."""
+def _measure_sb3(task: str, steps: int, seed: int, stock: bool = True) -> dict[str, Any]:
+    """Plain SB3 PPO with the preset's hyperparameters, the same VecNormalize'd env and no callbacks
+    (on Meta-World's and SB3's own code unless `stock` is false)."""
     import torch as th
     from stable_baselines3 import PPO
 
+    from skill_builder import fast_env
     from skill_builder.config import PPOConfig
     from skill_builder.envs import make_vec_env
     from skill_builder.training import ppo_kwargs
 
+    if stock:
+        fast_env.disable()
     ppo = PPOConfig()
     th.set_num_threads(ppo.torch_threads)
     start, t0 = time.time(), time.perf_counter()
@@ -274,12 +289,12 @@ def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool, store
     if wait_go:  # barrier: the parent starts both jobs of a pair only once both have imported
         print("READY", flush=True)
         sys.stdin.readline()
-    if kind in ("raw", "raw_norm"):
-        result = _measure_raw(task, steps, seed, normalize=kind == "raw_norm")
+    if kind in ("raw", "raw_stock", "raw_norm"):
+        result = _measure_raw(task, steps, seed, normalize=kind == "raw_norm", stock=kind == "raw_stock")
     elif kind == "train":
         result = _measure_train(task, steps, seed)
-    elif kind == "sb3":
-        result = _measure_sb3(task, steps, seed)
+    elif kind in ("sb3", "sb3_fast"):
+        result = _measure_sb3(task, steps, seed, stock=kind == "sb3")
     elif kind == "transfer":
         assert store is not None, "a transfer measurement needs --store (the base skill's store)"
         result = _measure_train(task, steps, seed, base_store=store)
@@ -390,7 +405,7 @@ def ratios(task_results: dict[str, Any]) -> dict[str, dict[str, Any]]:
             value = task_results["sweep"]["speedup"]
         else:
             value = task_results[num]["steps_per_s"] / task_results[den]["steps_per_s"]
-        entry = {"value": value, "target": target, "met": bool(value >= target)}
+        entry = {"value": value, "target": target, "met": None if target is None else bool(value >= target)}
         if num == "train":  # informational: PPO.learn alone (setup and saving left out of the training rates)
             other = task_results[den]
             entry["value_learn_only"] = task_results[num]["learn_steps_per_s"] / other.get(
@@ -501,12 +516,13 @@ def print_table(results: dict[str, dict[str, Any]], rat: dict[str, dict[str, Any
     print("\n" + head + "\n" + "-" * len(head))
     for task, tr in rat.items():
         for name, r in tr.items():
-            status = "met" if r["met"] else "NOT MET"
+            status = {True: "met", False: "NOT MET", None: ""}[r["met"]]
             learn = f"{r['value_learn_only']:.2f}" if "value_learn_only" in r else "-"
-            target = ">= " + format(r["target"], ".1f")
+            target = "-" if r["target"] is None else ">= " + format(r["target"], ".1f")
             print(f"{task:<16} {name:<30} {r['value']:>9.2f} {target:>9}  {status:<8} {learn}")
     print(
-        "\ntrain/raw: whole train_run rate / raw DummyVecEnv stepping rate; train/sb3: / plain SB3 PPO rate;"
+        "\ntrain/raw: whole train_run rate / raw DummyVecEnv stepping rate; train/sb3: / plain SB3 PPO rate on the"
+        "\nstock code; train/sb3_fast: / plain SB3 PPO on the same (fast) env; raw/raw_stock: the env's own gain;"
         "\nsweep speed-up: (sum of the 2 parallel train jobs' steps/s) / (solo train job's steps/s);"
         "\nlearn-only: the same with PPO.learn's time alone (env/model construction and saving left out)."
     )

@@ -30,6 +30,9 @@ class MetaWorldTask(gym.Env):
     metadata: dict[str, Any] = {"render_modes": []}
 
     def __init__(self, task: str, seed: int = 0, goal_seed: int = 0, goal_index: int | None = None) -> None:
+        from . import fast_env
+
+        fast_env.install()
         benchmark = _benchmark(task, goal_seed)
         self.task = task
         self._goals = [t for t in benchmark.train_tasks if t.env_name == task]
@@ -111,10 +114,13 @@ def make_vec_env(
     goal_seed: int = 0,
     goal_index: int | None = None,
 ):
-    """A DummyVecEnv or SubprocVecEnv of `n_envs` copies of `task`."""
+    """A DummyVecEnv or SubprocVecEnv of `n_envs` copies of `task` (with the exact fast paths of
+    `fast_env` unless `fast_env.disable()` was called)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from . import fast_env
 
     factories = env_factories(task, seed, n_envs, goal_seed, goal_index)
     if vec_env == "subproc":
         return SubprocVecEnv(factories, start_method="forkserver")
-    return DummyVecEnv(factories)
+    return (fast_env.ShallowInfoDummyVecEnv if fast_env.enabled() else DummyVecEnv)(factories)
