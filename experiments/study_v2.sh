@@ -8,7 +8,7 @@
 # Stages: scratch (10 seeds, on to 0.95), matrix (every ordered pair, base seeds 0-2, capped at
 # the target's scratch cost), continual (optimal, pessimal, random, scratch; 10 seeds), ablations
 # (no warm-up, the base's critic, the copied normaliser: every pair, base seed 0; no rejection:
-# optimal, 3 seeds), report; `skills` prints the skill folders later stages need (the scratch
+# optimal, 10 seeds), report; `skills` prints the skill folders later stages need (the scratch
 # runs' 0.9 snapshots: every transfer and continual run starts from one) for committing them,
 # which .gitignore leaves out:  git add results/study_v2 && git add -f $(bash experiments/study_v2.sh skills)
 set -euo pipefail
@@ -67,7 +67,8 @@ PY
           $PY -m skill_builder -m $EXP sweep=pairs seed=0 "store=$dir" $(printf "transfer.%s " ${name//,/ }) $LAUNCH
         done
         dir=$(ablation_store rejection-false)
-        $PY -m skill_builder -m $EXP mode=continual curriculum=optimal seed=0,1,2 jobs=1 "store=$dir" \
+        # every seed of the main optimal runs: only a seed whose run rejected a transfer can differ
+        $PY -m skill_builder -m $EXP mode=continual curriculum=optimal seed=$SEEDS jobs=1 "store=$dir" \
           transfer.rejection=false "matrix=$STORE/matrix/expected.csv" $LAUNCH ;;
       report)
         $PY -m skill_builder $EXP mode=report ;;

@@ -116,41 +116,51 @@ def ablation_table(
 
 
 def rejection_table(store: Path, summaries: list[dict[str, Any]], threshold: float, reps: int = 2000) -> pd.DataFrame:
-    """The optimal continual runs with rejection (the main store's, on the seeds the ablation ran)
-    against those without (`ablations/rejection-false`): per setting the seeds, the mean total
-    env steps with its 95% interval, the standard deviation (ddof 0) and the coefficient of
-    variation. Empty without that ablation."""
+    """The optimal continual runs with rejection (the main store's) against those without
+    (`ablations/rejection-false`), on the seeds both have: per setting the seeds, the mean total
+    env steps with its 95% interval, the standard deviation (ddof 0), the coefficient of variation,
+    the mean number of rejections and the runs with at least one. The no-rejection row also holds
+    the paired difference of the coefficients of variation (without - with) and its interval,
+    seeds resampled together. Empty without that ablation."""
     from .report import load_summaries  # report imports this module
 
-    path = Path(store) / ABLATIONS_DIR / "rejection-false"
-    without = [s for s in load_summaries(path) if s["rule"] == "optimal" and metrics._same(s["threshold"], threshold)]
-    if not without:
+    def optimal_by_seed(runs: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+        return {s["seed"]: s for s in runs if s["rule"] == "optimal" and metrics._same(s["threshold"], threshold)}
+
+    without = optimal_by_seed(load_summaries(Path(store) / ABLATIONS_DIR / "rejection-false"))
+    with_ = optimal_by_seed(summaries)
+    seeds = sorted(set(without) & set(with_))
+    if not seeds:
         return pd.DataFrame()
-    seeds = {s["seed"] for s in without}
-    with_ = [
-        s
-        for s in summaries
-        if s["rule"] == "optimal" and s["seed"] in seeds and metrics._same(s["threshold"], threshold)
-    ]
+    totals = {
+        name: np.array([float(runs[k]["totals"]["env_steps"]) for k in seeds])
+        for name, runs in (("default", with_), ("rejection-false", without))
+    }
+    diff = metrics.paired_interval(
+        totals["default"],
+        totals["rejection-false"],
+        lambda w, wo: metrics.coefficient_of_variation(wo) - metrics.coefficient_of_variation(w),
+        reps,
+    )
     rows = []
     for name, runs in (("default", with_), ("rejection-false", without)):
-        totals = np.array([float(s["totals"]["env_steps"]) for s in runs], dtype=float)
-        if not len(totals):
-            continue
-        lo, hi = metrics.interval(totals, "mean", reps)
-        std = float(np.std(totals, ddof=0))
-        rows.append(
-            dict(
-                setting=name,
-                seeds=len(totals),
-                total_mean=float(totals.mean()),
-                total_lo=lo,
-                total_hi=hi,
-                total_std=std,
-                cv=std / float(totals.mean()),
-                rejections=float(np.mean([s["totals"].get("rejections", 0) for s in runs])),
-            )
+        x = totals[name]
+        lo, hi = metrics.interval(x, "mean", reps)
+        rejections = [int(runs[k]["totals"].get("rejections", 0)) for k in seeds]
+        row = dict(
+            setting=name,
+            seeds=len(x),
+            total_mean=float(x.mean()),
+            total_lo=lo,
+            total_hi=hi,
+            total_std=float(np.std(x)),
+            cv=metrics.coefficient_of_variation(x),
+            rejections=float(np.mean(rejections)),
+            runs_with_rejection=sum(r > 0 for r in rejections),
         )
+        if name == "rejection-false":
+            row.update(cv_diff=diff[0], cv_diff_lo=diff[1], cv_diff_hi=diff[2])
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -348,6 +348,10 @@ def mode_continual(cfg: DictConfig) -> None:
         print(_savings_line(summary["costs"]))
     print(f"summary: {root / 'summary.json'}")
     print(f"figures: {', '.join(str(p) for p in figs)}")
+    if sweep_group() is not None:
+        # the jobs of a multirun would rebuild (and race to write) the same report: once, after it
+        print("report of the whole store: run `mode=report` with the same overrides once the sweep is done")
+        return
     from .report import build_report
 
     tasks = settings.tasks

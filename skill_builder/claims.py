@@ -142,15 +142,20 @@ def _variance_row(ev: Evidence) -> dict[str, str]:
         return dict(claim=claim, measured="no `rejection-false` ablation", verdict=NOT_TESTABLE, reason="")
     rows = t.set_index("setting")
     w, wo = rows.loc["default"], rows.loc["rejection-false"]
-    ok = w["cv"] < wo["cv"]
+    n = int(wo["seeds"])
+    measured = (
+        f"coefficient of variation of the optimal total {w['cv']:.2f} with rejection, {wo['cv']:.2f} without; "
+        f"difference {_ci(wo['cv_diff'], wo['cv_diff_lo'], wo['cv_diff_hi'])} ({n} seeds, paired); "
+        f"{int(w['runs_with_rejection'])} of {n} runs rejected a transfer"
+    )
+    if int(w["runs_with_rejection"]) == 0:
+        reason = "no transfer was rejected in these seeds, so the runs with and without the check are the same runs"
+        return dict(claim=claim, measured=measured, verdict=NOT_TESTABLE, reason=reason)
     return dict(
         claim=claim,
-        measured=(
-            f"coefficient of variation of the optimal total {w['cv']:.2f} with rejection, {wo['cv']:.2f} without "
-            f"(std {w['total_std']:,.0f} vs {wo['total_std']:,.0f}; {int(wo['seeds'])} seeds each)"
-        ),
-        verdict=REPRODUCED if ok else NOT_REPRODUCED,
-        reason=f"point estimates over {int(wo['seeds'])} seeds: indicative, no interval",
+        measured=measured,
+        verdict=REPRODUCED if wo["cv_diff_lo"] > 0 else NOT_REPRODUCED,
+        reason="reproduced if the interval of the paired difference (without - with) lies above 0",
     )
 
 

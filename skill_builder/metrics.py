@@ -198,6 +198,32 @@ def ratio_of_means(
     return point, lo, hi
 
 
+def paired_interval(
+    a: Sequence[float], b: Sequence[float], func: Any, reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> tuple[float, float, float]:
+    """func(a, b) with a 95% interval, the pairs (a[i], b[i]) resampled together (runs of the same
+    seeds): rliable's bootstrap resamples the pair indices, and `func` sees the matching values."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(x) != len(y) or not len(x):
+        return (float("nan"),) * 3
+    point = float(func(x, y))
+    if len(x) == 1:
+        return point, point, point
+    index = np.arange(len(x), dtype=float).reshape(-1, 1)
+
+    def resampled(rows: np.ndarray) -> np.ndarray:
+        picked = rows[:, 0].astype(int)
+        return np.array([func(x[picked], y[picked])])
+
+    _, lo, hi = _bootstrap(index, resampled, reps, seed)
+    return point, lo, hi
+
+
+def coefficient_of_variation(values: np.ndarray) -> float:
+    """Standard deviation (ddof 0) over mean."""
+    return float(np.std(values) / np.mean(values))
+
+
 def probability_fewer(
     a: Iterable[float], b: Iterable[float], reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> tuple[float, float, float]:

@@ -54,6 +54,7 @@ def attempt(base: str, steps: int, outcome: str = "success") -> dict:
 
 def continual(store: Path, rule: str, seed: int, attempts: dict[str, list[dict]]) -> None:
     total = sum(a["env_steps"] for task_attempts in attempts.values() for a in task_attempts)
+    rejections = sum(a["outcome"] == "rejected" for task_attempts in attempts.values() for a in task_attempts)
     folder = store / "continual" / rule / f"seed{seed}"
     for task, task_attempts in attempts.items():
         for i, a in enumerate(task_attempts):
@@ -70,7 +71,7 @@ def continual(store: Path, rule: str, seed: int, attempts: dict[str, list[dict]]
         "threshold": 0.9,
         "tasks": TASKS,
         "per_task": per_task,
-        "totals": {"env_steps": total, "predicted": 400, "rejections": 0},
+        "totals": {"env_steps": total, "predicted": 400, "rejections": rejections},
     }
     write_json(folder / "summary.json", summary)
 
@@ -90,9 +91,9 @@ def store(tmp_path: Path) -> Path:
     write(main, scratch + [transfer(b, t, SCRATCH_COST[t] // 2, js=0.75) for b, t in pairs])
     write(main, [transfer(R, R, 10)])  # the diagonal is left out of the ablation table
     for seed in range(10):
-        continual(
-            main, "optimal", seed, {R: [attempt(SCRATCH, 100)], P: [attempt(R, 100 + seed)], W: [attempt(R, 200)]}
-        )
+        # seed 1 rejects a transfer first
+        p_attempts = [attempt(W, 20, "rejected"), attempt(R, 100)] if seed == 1 else [attempt(R, 100 + seed)]
+        continual(main, "optimal", seed, {R: [attempt(SCRATCH, 100)], P: p_attempts, W: [attempt(R, 200)]})
         continual(
             main, "scratch", seed, {R: [attempt(SCRATCH, 100)], P: [attempt(SCRATCH, 200)], W: [attempt(SCRATCH, 400)]}
         )
@@ -100,7 +101,7 @@ def store(tmp_path: Path) -> Path:
     ablation = main / "ablations" / "warmup-false"
     write(ablation, scratch + [transfer(b, t, None, js=0.0) for b, t in pairs])
     no_rejection = main / "ablations" / "rejection-false"
-    for seed, extra in enumerate([0, 300, 900]):
+    for seed, extra in enumerate([0, 300, 900, 50, 600, 150]):
         continual(no_rejection, "optimal", seed, {R: [attempt(SCRATCH, 100)], P: [attempt(R, 100 + extra)]})
     return main
 
@@ -126,9 +127,22 @@ def test_rejection_table_compares_the_same_seeds(store: Path):
     from skill_builder.report import load_summaries
 
     table = ablations.rejection_table(store, load_summaries(store), 0.9, reps=200).set_index("setting")
-    assert table.loc["default", "seeds"] == table.loc["rejection-false", "seeds"] == 3  # seeds 0-2 only
-    assert table.loc["default", "total_mean"] == pytest.approx(100 + 101 + 200)  # seed 1 is the mean
-    assert table.loc["rejection-false", "cv"] > table.loc["default", "cv"]
+    assert table.loc["default", "seeds"] == table.loc["rejection-false", "seeds"] == 6  # seeds 0-5 only
+    assert table.loc["default", "total_mean"] == pytest.approx(100 + 200 + (100 + 120 + 102 + 103 + 104 + 105) / 6)
+    assert table.loc["default", "runs_with_rejection"] == 1 and table.loc["rejection-false", "runs_with_rejection"] == 0
+    without = table.loc["rejection-false"]
+    assert without["cv"] > table.loc["default", "cv"] and 0 < without["cv_diff_lo"] <= without["cv_diff"]
+
+
+def test_variance_claim_is_not_testable_when_no_transfer_was_rejected(store: Path):
+    from skill_builder.report import load_summaries
+
+    table = ablations.rejection_table(store, load_summaries(store), 0.9, reps=200)
+    ev = claims.Evidence(0.9, rejection=table, reps=200)
+    assert claims._variance_row(ev)["verdict"] == claims.REPRODUCED
+    table.loc[table.setting == "default", "runs_with_rejection"] = 0
+    row = claims._variance_row(ev)
+    assert row["verdict"] == claims.NOT_TESTABLE and "the same runs" in row["reason"]
 
 
 def test_steps_breakdown_adds_up_to_each_rules_mean_total(store: Path):
