@@ -28,6 +28,7 @@ observations, rewards, infos and whole training runs are bit-identical with and 
 
 from __future__ import annotations
 
+import functools
 import sys
 from typing import Any
 
@@ -52,9 +53,28 @@ _ORTHOGONAL_MARGIN = 0.5e-12
 _state: dict[str, Any] = {"enabled": False, "wanted": True, "originals": {}}
 
 
+@functools.cache
+def scipy_conversion_usable() -> bool:
+    """Whether scipy's private conversion is there, takes `assume_valid` and gives the bits of
+    `Rotation.from_matrix(m).as_quat()` (checked once, on random rotations): another scipy
+    layout leaves the quaternion on scipy's public path."""
+    if _rotation_cy is None:
+        return False
+    try:
+        samples = Rotation.random(64, random_state=0).as_matrix()
+        return all(
+            np.array_equal(
+                _rotation_cy.from_matrix(np.ascontiguousarray(m), assume_valid=True), Rotation.from_matrix(m).as_quat()
+            )
+            for m in samples
+        )
+    except Exception:  # any failure means: do not use it
+        return False
+
+
 def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
     """`Rotation.from_matrix(matrix).as_quat()` for one 3x3 matrix, bit for bit."""
-    if _rotation_cy is not None and _clearly_a_rotation(matrix):
+    if scipy_conversion_usable() and _clearly_a_rotation(matrix):
         return _rotation_cy.from_matrix(np.ascontiguousarray(matrix, dtype=np.float64), assume_valid=True)
     return _SCIPY_ROTATION.from_matrix(matrix).as_quat()
 
@@ -168,7 +188,7 @@ def enable() -> None:
     SawyerXYZEnv._get_curr_obs_combined_no_goal = _combined_obs_no_goal
     SawyerXYZEnv.touching_object = _touching_object
     originals["modules"] = _env_modules()
-    if _rotation_cy is not None:
+    if scipy_conversion_usable():
         for module in originals["modules"]:
             module.Rotation = FastRotation
     _state["enabled"] = True

@@ -93,6 +93,7 @@ def test_the_fast_paths_are_switched_on_for_every_env_built() -> None:
     assert sawyer_reach_v3.Rotation is Rotation and not fast_env.enabled()
     fast_env.enable()
     MetaWorldTask("reach-v3", 0)
+    assert fast_env.scipy_conversion_usable()  # this scipy's layout: CI fails if a new one changes it
     assert sawyer_reach_v3.Rotation is fast_env.FastRotation
     assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_env._combined_obs_no_goal
 

@@ -1,0 +1,61 @@
+"""Paste the study report's continual tables into the README, between its study markers.
+
+    python experiments/readme_tables.py [--report results/study_v2/report/summary.md] [--readme README.md]
+
+The README's block between `<!-- study-v2-continual -->` and `<!-- /study-v2-continual -->` is
+replaced by the report's sections "Continual runs", "Where the steps went", "Ablation: no
+rejection" and "The paper's claims", as `mode=report` wrote them: the README's numbers are the
+report's, never typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+START, END = "<!-- study-v2-continual -->", "<!-- /study-v2-continual -->"
+# (heading prefix in summary.md, the line the README puts above its table)
+SECTIONS = (
+    ("## Continual runs at threshold", "Continual runs at 0.9 (95% bootstrap intervals over seeds, rliable):"),
+    ("## Where the steps went", "Where the steps went (mean per run):"),
+    ("## Ablation: no rejection", "No rejection (optimal, the same seeds; the difference is paired by seed):"),
+    ("## The paper's claims", "The paper's claims, checked on the records:"),
+)
+
+
+def sections(report: str) -> dict[str, str]:
+    """Each `## ` section's body (tables and text), by its heading line."""
+    parts = re.split(r"^(## .*)$", report, flags=re.M)
+    return {parts[i].strip(): parts[i + 1].strip() for i in range(1, len(parts) - 1, 2)}
+
+
+def block(report: str) -> str:
+    found = sections(report)
+    out = []
+    for prefix, intro in SECTIONS:
+        heading = next((h for h in found if h.startswith(prefix)), None)
+        if heading is None:
+            continue
+        table = "\n".join(line for line in found[heading].splitlines() if line.startswith("|"))
+        out += [intro, "", table, ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--report", type=Path, default=ROOT / "results/study_v2/report/summary.md")
+    parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    args = parser.parse_args()
+    readme = args.readme.read_text()
+    if START not in readme or END not in readme:
+        raise SystemExit(f"{args.readme}: markers {START} ... {END} not found")
+    head, rest = readme.split(START, 1)
+    _, tail = rest.split(END, 1)
+    args.readme.write_text(head + START + "\n" + block(args.report.read_text()) + END + tail)
+    print(f"{args.readme}: study tables replaced from {args.report}")
+
+
+if __name__ == "__main__":
+    main()
