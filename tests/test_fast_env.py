@@ -155,6 +155,7 @@ def test_grasp_check_matches_while_a_scripted_policy_grasps(task: str) -> None:
     from metaworld.policies import ENV_POLICY_MAP
     from metaworld.sawyer_xyz_env import SawyerXYZEnv
 
+    fast_env.enable()
     stock_check = fast_env._state["originals"]["touching"]
     env = MetaWorldTask(task, 0)
     policy = ENV_POLICY_MAP[task]()
