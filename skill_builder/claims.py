@@ -36,15 +36,18 @@ class Evidence:
     planned_ratio: float | None = None  # optimal / scratch of the plans on the pooled matrix
 
 
+def _runs(ev: Evidence, rule: str) -> list[dict[str, Any]]:
+    return [s for s in ev.summaries if s["rule"] == rule and metrics._same(s.get("threshold"), ev.threshold)]
+
+
 def _totals(ev: Evidence, rule: str) -> np.ndarray:
-    return np.array(
-        [
-            float(s["totals"]["env_steps"])
-            for s in ev.summaries
-            if s["rule"] == rule and metrics._same(s.get("threshold"), ev.threshold)
-        ],
-        dtype=float,
-    )
+    return np.array([float(s["totals"]["env_steps"]) for s in _runs(ev, rule)], dtype=float)
+
+
+def _totals_by_seed(ev: Evidence, rule: str) -> dict[Any, float]:
+    runs = _runs(ev, rule)
+    seeds = [s["seed"] for s in runs]
+    return {s["seed"]: float(s["totals"]["env_steps"]) for s in runs if seeds.count(s["seed"]) == 1}
 
 
 def _ci(v: float, lo: float, hi: float) -> str:
@@ -71,12 +74,14 @@ def _ratio_row(ev: Evidence, claim: str, a: str, b: str) -> dict[str, str]:
     r, lo, hi = metrics.ratio_of_means(x, y, ev.reps)
     p, plo, phi = metrics.probability_fewer(x, y, ev.reps)
     n = f"{len(x)} and {len(y)} seeds"
-    return dict(
-        claim=claim,
-        measured=f"{a} / {b} total = {_ci(r, lo, hi)}; P({a} fewer) = {_ci(p, plo, phi)} ({n})",
-        verdict=_side(lo, hi, 1.0, True),
-        reason=_why(lo, hi, 1.0, True, n),
-    )
+    measured = f"{a} / {b} total = {_ci(r, lo, hi)}; P({a} fewer) = {_ci(p, plo, phi)} ({n})"
+    pr, plo_, phi_, pairs = metrics.paired_ratio_of_means(_totals_by_seed(ev, a), _totals_by_seed(ev, b), ev.reps)
+    if pairs >= 2 and np.isfinite(pr):
+        # the verdict takes the paired interval: runs of one seed share their scratch runs
+        n = f"{pairs} seeds, paired"
+        measured += f"; paired by seed {_ci(pr, plo_, phi_)} ({n})"
+        lo, hi = plo_, phi_
+    return dict(claim=claim, measured=measured, verdict=_side(lo, hi, 1.0, True), reason=_why(lo, hi, 1.0, True, n))
 
 
 def _frontier_row(ev: Evidence) -> dict[str, str]:

@@ -219,6 +219,24 @@ def paired_interval(
     return point, lo, hi
 
 
+def paired_ratio_of_means(
+    a: dict[Any, float], b: dict[Any, float], reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> tuple[float, float, float, int]:
+    """mean(a) / mean(b) over the keys (seeds) both have, the pairs resampled together, with a
+    95% interval and the number of pairs: continual runs of one seed share their scratch runs
+    (each rule's scratch attempts reuse the same recorded runs), so pairing by seed takes that
+    shared noise out of the comparison. NaN with fewer than two pairs."""
+    keys = sorted(set(a) & set(b))
+    x = np.array([float(a[k]) for k in keys])
+    y = np.array([float(b[k]) for k in keys])
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) < 2 or not y.mean():
+        return float("nan"), float("nan"), float("nan"), len(x)
+    point, lo, hi = paired_interval(x, y, lambda u, v: u.mean() / v.mean(), reps, seed)
+    return point, lo, hi, len(x)
+
+
 def coefficient_of_variation(values: np.ndarray) -> float:
     """Standard deviation (ddof 0) over mean."""
     return float(np.std(values) / np.mean(values))
@@ -320,6 +338,9 @@ SUMMARY_COLUMNS = [
     "ratio_to_scratch",
     "ratio_lo",
     "ratio_hi",
+    "ratio_paired",
+    "ratio_paired_lo",
+    "ratio_paired_hi",
     "p_fewer_than_scratch",
     "p_fewer_lo",
     "p_fewer_hi",
@@ -348,16 +369,18 @@ def summary_table(
         rows.append(
             dict(
                 rule=s["rule"],
+                seed=s.get("seed"),
                 total=_num(totals.get("env_steps")),
                 predicted=_num(totals.get("predicted")),
                 rejections=_num(totals.get("rejections", 0)),
                 wall_time=_num(totals.get("wall_time")),
             )
         )
-    frame = pd.DataFrame(rows, columns=["rule", "total", "predicted", "rejections", "wall_time"])
+    frame = pd.DataFrame(rows, columns=["rule", "seed", "total", "predicted", "rejections", "wall_time"])
     if frame.empty:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
     scratch = frame.loc[frame.rule == "scratch", "total"].to_numpy(dtype=float)
+    scratch_by_seed = _by_seed(frame[frame.rule == "scratch"])
     out = []
     for rule, g in frame.groupby("rule", sort=False):
         total = g["total"].to_numpy(dtype=float)
@@ -381,9 +404,12 @@ def summary_table(
         row["aop_lo"], row["aop_hi"] = interval(aop, "mean", reps, seed)
         if rule == "scratch":
             row["ratio_to_scratch"] = row["ratio_lo"] = row["ratio_hi"] = 1.0 if len(finite) else np.nan
+            row["ratio_paired"] = row["ratio_paired_lo"] = row["ratio_paired_hi"] = row["ratio_to_scratch"]
             row["p_fewer_than_scratch"] = row["p_fewer_lo"] = row["p_fewer_hi"] = np.nan
         else:
             row["ratio_to_scratch"], row["ratio_lo"], row["ratio_hi"] = ratio_of_means(total, scratch, reps, seed)
+            paired = paired_ratio_of_means(_by_seed(g), scratch_by_seed, reps, seed)
+            row["ratio_paired"], row["ratio_paired_lo"], row["ratio_paired_hi"] = paired[:3]
             row["p_fewer_than_scratch"], row["p_fewer_lo"], row["p_fewer_hi"] = probability_fewer(
                 total, scratch, reps, seed
             )
@@ -393,6 +419,12 @@ def summary_table(
     table = table.reindex(known + [r for r in table.index if r not in known])
     table["n_seeds"] = table["n_seeds"].astype(int)
     return table.rename_axis("rule").reset_index()[SUMMARY_COLUMNS]
+
+
+def _by_seed(runs: pd.DataFrame) -> dict[Any, float]:
+    """Total per seed of one rule's runs (a seed run twice keeps neither: no pairing is possible)."""
+    counts = runs["seed"].value_counts()
+    return {k: float(t) for k, t in zip(runs["seed"], runs["total"], strict=True) if k is not None and counts[k] == 1}
 
 
 def _steps(v: float) -> str:
@@ -419,6 +451,7 @@ def summary_markdown(table: pd.DataFrame, labels: dict[str, str] | None = None) 
             "total, mean [95% CI]": _ci(r.total_mean, r.total_mean_lo, r.total_mean_hi, _steps),
             "total, IQM [95% CI]": _ci(r.total_iqm, r.total_iqm_lo, r.total_iqm_hi, _steps),
             "/ scratch [95% CI]": _ci(r.ratio_to_scratch, r.ratio_lo, r.ratio_hi, ratio),
+            "/ scratch, paired by seed [95% CI]": _ci(r.ratio_paired, r.ratio_paired_lo, r.ratio_paired_hi, ratio),
             "P(fewer steps than scratch) [95% CI]": _ci(r.p_fewer_than_scratch, r.p_fewer_lo, r.p_fewer_hi, ratio),
             "predicted": _steps(r.predicted_mean),
             "actual / predicted [95% CI]": _ci(r.actual_over_predicted, r.aop_lo, r.aop_hi, ratio),

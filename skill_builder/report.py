@@ -249,9 +249,11 @@ def build_report(
             f"## Continual runs at threshold {threshold:g}",
             "",
             "Total env steps to learn every task (every attempt counted). `/ scratch`: mean total over the "
-            "scratch rule's; `P(fewer steps than scratch)`: probability that a run of the rule needs fewer "
-            "env steps than a scratch run; `actual / predicted`: mean over runs of each run's total over "
-            "its plan's prediction. All numbers in summary_table.csv.",
+            "scratch rule's, the runs resampled independently; `paired by seed`: the same ratio over the seeds "
+            "both rules ran, seeds resampled together (a seed's runs share their scratch runs, so this "
+            "interval leaves out the noise they share); `P(fewer steps than scratch)`: probability that a run "
+            "of the rule needs fewer env steps than a scratch run; `actual / predicted`: mean over runs of "
+            "each run's total over its plan's prediction. All numbers in summary_table.csv.",
             "",
             metrics.summary_markdown(table, figures.RULE_LABELS),
             "",

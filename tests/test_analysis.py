@@ -368,11 +368,29 @@ def test_summary_table_intervals_over_seeds():
     assert o.p_fewer_than_scratch == pytest.approx(0.99)  # of the 100 pairs of runs, only 1050 vs 1000 is worse
     assert 0.8 < o.p_fewer_lo <= o.p_fewer_than_scratch <= o.p_fewer_hi <= 1
     assert o.actual_over_predicted == pytest.approx(2.0) and (o.aop_lo, o.aop_hi) == (2.0, 2.0)
+
     assert o.predicted_mean == pytest.approx(np.mean(optimal) / 2)
     again = metrics.summary_table(runs, threshold=0.9, reps=500).set_index("rule")
     pd.testing.assert_frame_equal(again, table)  # seeded: a report is reproducible
     text = metrics.summary_markdown(table.reset_index(), figures.RULE_LABELS)
     assert "[" in text and "2.00 [2.00, 2.00]" in text and "n/a" in text
+
+
+def test_pairing_by_seed_removes_the_noise_two_rules_share():
+    """Seeds vary 10x but optimal is 0.9x scratch in every seed: independent resampling cannot
+    tell the rules apart, resampling the seeds together can (and the claim follows the pairs)."""
+    from skill_builder import claims
+
+    scratch = [100.0 * 1.3**k for k in range(10)]
+    runs = runs_of("scratch", scratch) + runs_of("optimal", [0.9 * v for v in scratch])
+    o = metrics.summary_table(runs, threshold=0.9, reps=500).set_index("rule").loc["optimal"]
+    assert o.ratio_lo < 1 < o.ratio_hi
+    assert o.ratio_paired == pytest.approx(0.9) and o.ratio_paired_lo == pytest.approx(0.9)
+    assert o.ratio_paired_hi == pytest.approx(0.9)
+    row = claims._ratio_row(claims.Evidence(0.9, runs, reps=500), "x", "optimal", "scratch")
+    assert row["verdict"] == claims.REPRODUCED and "10 seeds, paired" in row["measured"]
+    # a seed only one rule ran is left out of the pairs
+    assert metrics.paired_ratio_of_means({0: 1.0, 1: 2.0, 2: 4.0}, {0: 2.0, 1: 4.0}, reps=100) == (0.5, 0.5, 0.5, 2)
 
 
 def test_interval_helpers_on_tiny_samples():
