@@ -14,9 +14,15 @@ from skill_builder.envs import MetaWorldTask, env_factories
 from skill_builder.ppo import LeanPPO
 from skill_builder.training import ppo_kwargs
 
-# tasks whose observation goes through Rotation.from_matrix (one or two objects), and some that do not
-TASKS = ("reach-v3", "pick-place-v3", "push-v3", "peg-insert-side-v3", "assembly-v3", "button-press-topdown-v3",
-         "drawer-close-v3", "window-open-v3", "door-open-v3", "stick-pull-v3")  # fmt: skip
+# tasks whose observation goes through Rotation.from_matrix (one object; two in stick-pull) and
+# some that do not; the slow test takes every Meta-World task
+TASKS = ("reach-v3", "pick-place-v3", "stick-pull-v3", "button-press-topdown-v3", "drawer-close-v3", "window-open-v3")
+
+
+def _every_task() -> list[str]:
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    return sorted(set(ALL_V3_ENVIRONMENTS) - set(TASKS))
 
 
 @pytest.fixture(autouse=True)
@@ -81,6 +87,12 @@ def _step_both(task: str, steps: int, seed: int = 5) -> int:
 @pytest.mark.parametrize("task", TASKS)
 def test_observations_rewards_and_infos_are_bit_identical(task: str) -> None:
     """Through a whole episode and into the next (a new goal, a reset)."""
+    assert _step_both(task, 600) == 600
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", _every_task())
+def test_every_task_is_bit_identical_on_the_fast_paths(task: str) -> None:
     assert _step_both(task, 600) == 600
 
 
