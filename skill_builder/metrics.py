@@ -168,7 +168,7 @@ def interval(
     from rliable import metrics as rm
 
     x = _column(values)
-    if len(x) <= 1:
+    if len(x) <= 1 or (x == x[0, 0]).all():  # every resample of equal values is that value
         v = float(x[0, 0]) if len(x) else float("nan")
         return v, v
     func = rm.aggregate_iqm if stat == "iqm" else rm.aggregate_mean

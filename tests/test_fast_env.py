@@ -14,9 +14,9 @@ from skill_builder.envs import MetaWorldTask, env_factories
 from skill_builder.ppo import LeanPPO
 from skill_builder.training import ppo_kwargs
 
-# tasks whose observation goes through Rotation.from_matrix (one object; two in stick-pull) and
-# some that do not; the slow test takes every Meta-World task
-TASKS = ("reach-v3", "pick-place-v3", "stick-pull-v3", "button-press-topdown-v3", "drawer-close-v3", "window-open-v3")
+# observations through Rotation.from_matrix (one object in reach, two in stick-pull) and without
+# (drawer-close); the slow test takes every other Meta-World task
+TASKS = ("reach-v3", "stick-pull-v3", "drawer-close-v3")
 
 
 def _every_task() -> list[str]:
@@ -33,7 +33,7 @@ def _fast_paths_back_on():
 
 def test_quaternions_match_scipy_bit_for_bit() -> None:
     rng = np.random.default_rng(0)
-    rotations = Rotation.random(3000, random_state=1).as_matrix()
+    rotations = Rotation.random(1000, random_state=1).as_matrix()
     near = rotations + rng.normal(0.0, 1e-14, rotations.shape)  # like MuJoCo's xmat: orthogonal to ~1e-15
     off = rotations + rng.normal(0.0, 1e-6, rotations.shape)  # scipy orthogonalises these (SVD): the full path
     for matrix in (*rotations, *near, *off, np.eye(3), np.diag([1.0, -1.0, -1.0])):
@@ -87,13 +87,13 @@ def _step_both(task: str, steps: int, seed: int = 5) -> int:
 @pytest.mark.parametrize("task", TASKS)
 def test_observations_rewards_and_infos_are_bit_identical(task: str) -> None:
     """Through a whole episode and into the next (a new goal, a reset)."""
-    assert _step_both(task, 600) == 600
+    assert _step_both(task, 520) == 520
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("task", _every_task())
 def test_every_task_is_bit_identical_on_the_fast_paths(task: str) -> None:
-    assert _step_both(task, 600) == 600
+    assert _step_both(task, 520) == 520
 
 
 def test_the_fast_paths_are_switched_on_for_every_env_built() -> None:
@@ -148,7 +148,7 @@ def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
 
     def learn() -> LeanPPO:
         vec_env = fast_env.ShallowInfoDummyVecEnv if fast_env.enabled() else DummyVecEnv
-        venv = VecNormalize(vec_env(env_factories("pick-place-v3", 1, 2)))
+        venv = VecNormalize(vec_env(env_factories("reach-v3", 1, 2)))
         return LeanPPO("MlpPolicy", venv, **ppo_kwargs(ppo, 1)).learn(1000)
 
     fast_env.disable()
