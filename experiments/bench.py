@@ -55,6 +55,7 @@ DEFAULT_TASKS = ("reach-v3", "pick-place-v3")
 DEFAULT_OUT = PROJECT_ROOT / "outputs" / "bench" / "bench.json"
 TRAIN_STEPS, RAW_STEPS, QUICK_STEPS, PROFILE_STEPS = 40_000, 20_000, 4_000, 20_000
 KINDS = ("raw", "raw_stock", "raw_norm", "train", "sb3", "sb3_fast", "transfer")
+STOCK_KINDS = ("raw_stock", "sb3")  # measured on Meta-World's and SB3's own code (fast_env disabled)
 BASE_TASK, BASE_STEPS = "drawer-close-v3", 8_000  # the transfers' base skill (trained, not timed)
 LABELS = {
     "raw": "raw DummyVecEnv",
@@ -110,16 +111,13 @@ def _normalized(venv: Any, ppo: Any) -> Any:
     )
 
 
-def _measure_raw(task: str, steps: int, seed: int, normalize: bool, stock: bool = False) -> dict[str, Any]:
+def _measure_raw(task: str, steps: int, seed: int, normalize: bool) -> dict[str, Any]:
     """Step the trainer's vec env with uniform random actions; resets included, construction excluded."""
     import numpy as np
 
-    from skill_builder import fast_env
     from skill_builder.config import PPOConfig
     from skill_builder.envs import make_vec_env
 
-    if stock:
-        fast_env.disable()
     ppo = PPOConfig()
     t0 = time.perf_counter()
     venv = make_vec_env(task, seed, ppo.n_envs, ppo.vec_env)
@@ -236,19 +234,15 @@ def _measure_train(task: str, steps: int, seed: int, base_store: Path | None = N
     }
 
 
-def _measure_sb3(task: str, steps: int, seed: int, stock: bool = True) -> dict[str, Any]:
-    """Plain SB3 PPO with the preset's hyperparameters, the same VecNormalize'd env and no callbacks
-    (on Meta-World's and SB3's own code unless `stock` is false)."""
+def _measure_sb3(task: str, steps: int, seed: int) -> dict[str, Any]:
+    """Plain SB3 PPO with the preset's hyperparameters, the same VecNormalize'd env and no callbacks."""
     import torch as th
     from stable_baselines3 import PPO
 
-    from skill_builder import fast_env
     from skill_builder.config import PPOConfig
     from skill_builder.envs import make_vec_env
     from skill_builder.training import ppo_kwargs
 
-    if stock:
-        fast_env.disable()
     ppo = PPOConfig()
     th.set_num_threads(ppo.torch_threads)
     start, t0 = time.time(), time.perf_counter()
@@ -289,12 +283,16 @@ def run_worker(kind: str, task: str, steps: int, seed: int, wait_go: bool, store
     if wait_go:  # barrier: the parent starts both jobs of a pair only once both have imported
         print("READY", flush=True)
         sys.stdin.readline()
+    if kind in STOCK_KINDS:
+        from skill_builder import fast_env
+
+        fast_env.disable()
     if kind in ("raw", "raw_stock", "raw_norm"):
-        result = _measure_raw(task, steps, seed, normalize=kind == "raw_norm", stock=kind == "raw_stock")
+        result = _measure_raw(task, steps, seed, normalize=kind == "raw_norm")
     elif kind == "train":
         result = _measure_train(task, steps, seed)
     elif kind in ("sb3", "sb3_fast"):
-        result = _measure_sb3(task, steps, seed, stock=kind == "sb3")
+        result = _measure_sb3(task, steps, seed)
     elif kind == "transfer":
         assert store is not None, "a transfer measurement needs --store (the base skill's store)"
         result = _measure_train(task, steps, seed, base_store=store)

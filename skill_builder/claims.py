@@ -46,8 +46,7 @@ def _totals(ev: Evidence, rule: str) -> np.ndarray:
 
 def _totals_by_seed(ev: Evidence, rule: str) -> dict[Any, float]:
     runs = _runs(ev, rule)
-    seeds = [s["seed"] for s in runs]
-    return {s["seed"]: float(s["totals"]["env_steps"]) for s in runs if seeds.count(s["seed"]) == 1}
+    return metrics.totals_by_seed([s["seed"] for s in runs], [s["totals"]["env_steps"] for s in runs])
 
 
 def _ci(v: float, lo: float, hi: float) -> str:

@@ -83,13 +83,13 @@ def _clearly_a_rotation(matrix: np.ndarray) -> bool:
     """Whether M is orthogonal with determinant +1 by a margin no rounding can cross."""
     if matrix.shape != (3, 3):
         return False
-    (a, b, c), (d, e, f), (g, h, i) = matrix.tolist()
-    rows = ((a, b, c), (d, e, f), (g, h, i))
+    rows = matrix.tolist()
     for r in range(3):
         for s in range(r, 3):
             dot = rows[r][0] * rows[s][0] + rows[r][1] * rows[s][1] + rows[r][2] * rows[s][2]
-            if abs(dot - (1.0 if r == s else 0.0)) > _ORTHOGONAL_MARGIN:
-                return False  # NaN lands here too
+            if not abs(dot - (1.0 if r == s else 0.0)) <= _ORTHOGONAL_MARGIN:
+                return False  # NaN fails here too
+    (a, b, c), (d, e, f), (g, h, i) = rows
     # orthogonal, so the determinant is +1 or -1 to within 1e-11: its sign is certain
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.5
 

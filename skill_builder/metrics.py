@@ -421,10 +421,14 @@ def summary_table(
     return table.rename_axis("rule").reset_index()[SUMMARY_COLUMNS]
 
 
+def totals_by_seed(seeds: Sequence[Any], totals: Sequence[float]) -> dict[Any, float]:
+    """Total per seed of one rule's runs, for pairing by seed (a seed run twice keeps neither)."""
+    seeds = list(seeds)
+    return {k: float(t) for k, t in zip(seeds, totals, strict=True) if k is not None and seeds.count(k) == 1}
+
+
 def _by_seed(runs: pd.DataFrame) -> dict[Any, float]:
-    """Total per seed of one rule's runs (a seed run twice keeps neither: no pairing is possible)."""
-    counts = runs["seed"].value_counts()
-    return {k: float(t) for k, t in zip(runs["seed"], runs["total"], strict=True) if k is not None and counts[k] == 1}
+    return totals_by_seed(runs["seed"].tolist(), runs["total"].tolist())
 
 
 def _steps(v: float) -> str:
