@@ -308,8 +308,8 @@ def mode_continual(cfg: DictConfig) -> None:
     if sweep_group() is not None:
         # the jobs of a multirun would rebuild (and race to write) the same report: once, after it
         print("report of the whole store: run `mode=report` with the same overrides once the sweep is done")
-        return
-    _store_report(cfg, settings, summary)
+    elif cfg.report_after:
+        _store_report(cfg, settings, summary)
 
 
 def _print_start(settings: Any, start: Any) -> None:

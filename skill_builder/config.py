@@ -177,6 +177,7 @@ class Config:
     store: str = "${outputs}/store"
     matrix: str | None = None  # a costs.csv for planning; null = build it from the store
     report_dir: str | None = None  # where mode=report writes; null = <store>/report
+    report_after: bool = True  # a continual run rebuilds the store's report when it ends
     # The initial skill library M_0 of a continual run: a skill-library folder, a store or a
     # continual run folder; its skills that reached the threshold are learned tasks at step 0.
     library: str | None = None

@@ -29,6 +29,7 @@ TINY = [
     "transfer.warmup_max_epochs=100",
     "transfer.allow_failed_base=true",
     "matrix_seeds=[0]",
+    "report_after=false",  # the store report after a continual run: tests/test_library.py checks it once
 ]
 
 

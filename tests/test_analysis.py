@@ -405,6 +405,16 @@ def test_interval_helpers_on_tiny_samples():
     assert metrics.iqm([1.0, 2, 3, 100]) == pytest.approx(2.5)
 
 
+def test_probability_fewer_is_rliables_probability_of_improvement():
+    from rliable import metrics as rm
+
+    rng = np.random.default_rng(0)
+    for n, m in [(1, 4), (5, 5), (10, 7)]:
+        a, b = rng.integers(0, 6, n).astype(float), rng.integers(0, 6, m).astype(float)  # with ties
+        expected = rm.probability_of_improvement(b.reshape(-1, 1), a.reshape(-1, 1))
+        assert metrics.probability_fewer(a, b, reps=50)[0] == expected
+
+
 def test_forward_transfer_against_the_mean_of_every_scratch_seed():
     slow, fast = curve([0, BUDGET], [0.0, 0.0]), curve([0, 1000], [1.0, 1.0])
     # AUC_scratch = mean(0, 1) = 0.5; the linear transfer has AUC 0.5: no gain.

@@ -213,8 +213,12 @@ def test_a_skipped_library_skill_is_learned_anew(source, tmp_path) -> None:
 def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_store, tmp_path) -> None:
     # the store starts with the pair's scratch runs; the first run measures the transfers
     store, out = copy_store(tiny_scratch_store, tmp_path / "store"), tmp_path / "out"
-    first = cli_in_process("task_set=pair", *RUN, f"store={store}", f"outputs={out}")
+    with_report = [a for a in RUN if a != "report_after=false"]  # the default: the store's report after the run
+    first = cli_in_process("task_set=pair", *with_report, f"store={store}", f"outputs={out}")
     assert first.returncode == 0, first.stderr
+    report = store / "report" / "summary.md"
+    assert f"report of the whole store (matrix heatmap, trees, frontier, table): {report}" in first.stdout
+    written = report.stat().st_mtime
     root = store / "continual" / "optimal" / "seed0"
     old = read_json(root / "summary.json")
     kept = {
@@ -225,6 +229,7 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_stor
 
     second = cli_in_process("task_set=demo", *RUN, f"store={store}", f"outputs={out}")
     assert second.returncode == 0, second.stderr
+    assert report.stat().st_mtime == written and "report of the whole store" not in second.stdout  # report_after=false
     summary = read_json(root / "summary.json")
     # what the first phase learned stays, file for file
     for name, path in (("attempts", root / "attempts"), ("skills", root / "skills"), ("runs", store / "runs")):

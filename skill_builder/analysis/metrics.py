@@ -247,16 +247,23 @@ def probability_fewer(
 ) -> tuple[float, float, float]:
     """P(a run of `a` needs fewer env steps than a run of `b`), ties counting half (rliable's
     probability of improvement of b over a, where more steps is worse), with a 95% interval."""
-    from rliable import metrics as rm
-
     x, y = _column(a), _column(b)
     if not len(x) or not len(y):
         return (float("nan"),) * 3
-    point = float(rm.probability_of_improvement(y, x))
+    point = _improvement(y, x)
     if len(x) == 1 and len(y) == 1:
         return point, point, point
-    _, lo, hi = _bootstrap((y, x), lambda s, t: np.array([rm.probability_of_improvement(s, t)]), reps, seed)
+    _, lo, hi = _bootstrap((y, x), lambda s, t: np.array([_improvement(s, t)]), reps, seed)
     return point, lo, hi
+
+
+def _improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """rliable's `probability_of_improvement` of one-column `x` over `y` (the Mann-Whitney U of x
+    over n_x n_y: pairs with x > y, ties counting half), without scipy's per-call overhead, which
+    made it most of a report's time inside the bootstrap."""
+    x, y = x[:, 0], y[:, 0]
+    pairs = x[:, None] - y[None, :]
+    return float(((pairs > 0).sum() + 0.5 * (pairs == 0).sum()) / pairs.size)
 
 
 def success_auc(curve: pd.DataFrame, budget: float) -> float:
