@@ -405,14 +405,42 @@ def test_interval_helpers_on_tiny_samples():
     assert metrics.iqm([1.0, 2, 3, 100]) == pytest.approx(2.5)
 
 
-def test_probability_fewer_is_rliables_probability_of_improvement():
+def _rliable_interval(scores, func, reps):
+    """rliable's own interval (percentile, 95%), drawn from numpy's global generator seeded with 0."""
+    from rliable import library as rly
+
+    state = np.random.get_state()
+    np.random.seed(0)
+    try:
+        _, intervals = rly.get_interval_estimates({"x": scores}, func, reps=reps, confidence_interval_size=0.95)
+    finally:
+        np.random.set_state(state)
+    return tuple(float(v) for v in np.asarray(intervals["x"]).reshape(2))
+
+
+def test_the_bootstraps_are_rliables_drawn_at_once():
     from rliable import metrics as rm
 
     rng = np.random.default_rng(0)
-    for n, m in [(1, 4), (5, 5), (10, 7)]:
-        a, b = rng.integers(0, 6, n).astype(float), rng.integers(0, 6, m).astype(float)  # with ties
-        expected = rm.probability_of_improvement(b.reshape(-1, 1), a.reshape(-1, 1))
-        assert metrics.probability_fewer(a, b, reps=50)[0] == expected
+    a, b = rng.integers(50, 200, 10).astype(float), rng.integers(50, 200, 7).astype(float)  # with ties
+    col = lambda v: v.reshape(-1, 1)  # noqa: E731  rliable's layout: runs x tasks
+    reps = 300
+    assert metrics.interval(a, "mean", reps) == _rliable_interval(col(a), lambda s: np.array([s.mean()]), reps)
+    iqm = _rliable_interval(col(a), lambda s: np.array([rm.aggregate_iqm(s)]), reps)
+    assert metrics.interval(a, "iqm", reps) == iqm
+    ratio = _rliable_interval((col(a), col(b)), lambda s, t: np.array([s.mean() / t.mean()]), reps)
+    assert metrics.ratio_of_means(a, b, reps)[1:] == pytest.approx(ratio, rel=1e-12)
+    poi = _rliable_interval((col(b), col(a)), lambda s, t: np.array([rm.probability_of_improvement(s, t)]), reps)
+    assert metrics.probability_fewer(a, b, reps)[1:] == poi
+    assert metrics.probability_fewer(a, b)[0] == rm.probability_of_improvement(col(b), col(a))
+    x, y = a[:7], b  # paired: the pair indices are resampled
+    pairs = _rliable_interval(
+        col(np.arange(7.0)),
+        lambda r: np.array([x[r[:, 0].astype(int)].mean() / y[r[:, 0].astype(int)].mean()]),
+        reps,
+    )
+    paired = metrics.paired_interval(x, y, lambda u, v: u.mean(-1) / v.mean(-1), reps)
+    assert paired[1:] == pytest.approx(pairs, rel=1e-12)
 
 
 def test_forward_transfer_against_the_mean_of_every_scratch_seed():

@@ -1,12 +1,11 @@
 """Metrics over run records and continual summaries: frontiers, forward transfer, forgetting, tables.
 
-Plain numpy/pandas (frontier_predicted also uses the planner in curriculum.py; interval
-estimates use rliable): no SB3, torch, MuJoCo or Meta-World, so it runs on records and summaries
-copied from a cluster.
+Plain numpy/pandas (frontier_predicted also uses the planner in curriculum.py): no SB3, torch,
+MuJoCo or Meta-World, so it runs on records and summaries copied from a cluster.
 
 Spread conventions: every standard deviation here is the population one (ddof=0), so a single
 sample has std 0 rather than NaN. Intervals are 95% percentile bootstrap intervals over seeds
-(rliable's stratified bootstrap, seeded so a report is reproducible); one sample gives a
+(rliable's stratified bootstrap, drawn at once and seeded so a report is reproducible); one sample gives a
 zero-width interval.
 """
 
@@ -137,27 +136,36 @@ def frontier_stats(df: pd.DataFrame, reps: int = BOOTSTRAP_REPS) -> pd.DataFrame
 # --------------------------------------------------------------------------- interval estimates
 
 
-def _bootstrap(scores: Any, func: Any, reps: int, seed: int) -> tuple[float, float, float]:
-    """(point, lo, hi) of `func` by rliable's bootstrap: `scores` one array or a tuple of arrays
-    (resampled independently). rliable draws its indices from numpy's global generator, so it is
-    seeded here and put back afterwards."""
-    from rliable import library as rly  # imported late: it pulls in arch and statsmodels
+def _bootstrap(samples: tuple[np.ndarray, ...], stat: Any, reps: int, seed: int) -> tuple[float, float]:
+    """The 95% percentile interval of `stat` over `reps` resamples of the 1-D `samples` (each
+    resampled with replacement, independently of the others).
 
-    state = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        points, intervals = rly.get_interval_estimates(
-            {"x": scores}, func, reps=reps, confidence_interval_size=CONFIDENCE
-        )
-    finally:
-        np.random.set_state(state)
-    lo, hi = np.asarray(intervals["x"], dtype=float).reshape(2, -1)[:, 0]
-    return float(np.asarray(points["x"]).reshape(-1)[0]), float(lo), float(hi)
+    It is rliable's stratified bootstrap (`get_interval_estimates`, one task, percentile method)
+    drawn at once: rliable seeds numpy's global generator and draws, resample after resample,
+    each sample's indices in turn; the same draws come from one call here, so `stat` gets every
+    resample together, arrays (reps, n) in, estimates (reps,) out, instead of one Python call
+    per resample (which made the bootstraps most of a report's time)."""
+    sizes = np.array([len(x) for x in samples])
+    highs = np.repeat(sizes, sizes)  # each draw's range: its sample's size
+    draws = np.random.RandomState(seed).randint(0, np.broadcast_to(highs, (reps, len(highs))))
+    cuts = np.cumsum(sizes)[:-1]
+    resampled = [x[idx] for x, idx in zip(samples, np.split(draws, cuts, axis=1), strict=True)]
+    estimates = np.asarray(stat(*resampled), dtype=float)
+    alpha = (1.0 - CONFIDENCE) / 2
+    lo, hi = np.percentile(estimates, [100 * alpha, 100 * (1.0 - alpha)])
+    return float(lo), float(hi)
 
 
-def _column(values: Iterable[float]) -> np.ndarray:
+def _finite(values: Iterable[float]) -> np.ndarray:
     x = np.asarray([float(v) for v in values], dtype=float)
-    return x[np.isfinite(x)].reshape(-1, 1)  # rliable's layout: runs x tasks
+    return x[np.isfinite(x)]
+
+
+def _iqm(x: np.ndarray) -> np.ndarray:
+    """Interquartile mean along the last axis (rliable's `aggregate_iqm`: scipy's 25% trimmed mean)."""
+    from scipy.stats import trim_mean
+
+    return trim_mean(x, proportiontocut=0.25, axis=-1)
 
 
 def interval(
@@ -165,36 +173,30 @@ def interval(
 ) -> tuple[float, float]:
     """95% bootstrap interval of the mean (`stat="mean"`) or interquartile mean (`"iqm"`) of the
     finite `values`; (v, v) for one value, (NaN, NaN) for none."""
-    from rliable import metrics as rm
-
-    x = _column(values)
-    if len(x) <= 1 or (x == x[0, 0]).all():  # every resample of equal values is that value
-        v = float(x[0, 0]) if len(x) else float("nan")
+    x = _finite(values)
+    if len(x) <= 1 or (x == x[0]).all():  # every resample of equal values is that value
+        v = float(x[0]) if len(x) else float("nan")
         return v, v
-    func = rm.aggregate_iqm if stat == "iqm" else rm.aggregate_mean
-    _, lo, hi = _bootstrap(x, lambda s: np.array([func(s)]), reps, seed)
-    return lo, hi
+    return _bootstrap((x,), _iqm if stat == "iqm" else (lambda s: s.mean(axis=-1)), reps, seed)
 
 
 def iqm(values: Iterable[float]) -> float:
     """Interquartile mean (rliable's: the mean of the middle 50%) of the finite values."""
-    from rliable import metrics as rm
-
-    x = _column(values)
-    return float(rm.aggregate_iqm(x)) if len(x) else float("nan")
+    x = _finite(values)
+    return float(_iqm(x)) if len(x) else float("nan")
 
 
 def ratio_of_means(
     a: Iterable[float], b: Iterable[float], reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> tuple[float, float, float]:
     """mean(a) / mean(b) with a 95% interval, a and b resampled independently (different runs)."""
-    x, y = _column(a), _column(b)
+    x, y = _finite(a), _finite(b)
     if not len(x) or not len(y) or not y.mean():
         return (float("nan"),) * 3
     point = float(x.mean() / y.mean())
     if len(x) == 1 and len(y) == 1:
         return point, point, point
-    _, lo, hi = _bootstrap((x, y), lambda s, t: np.array([s.mean() / t.mean()]), reps, seed)
+    lo, hi = _bootstrap((x, y), lambda s, t: s.mean(axis=-1) / t.mean(axis=-1), reps, seed)
     return point, lo, hi
 
 
@@ -202,20 +204,15 @@ def paired_interval(
     a: Sequence[float], b: Sequence[float], func: Any, reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> tuple[float, float, float]:
     """func(a, b) with a 95% interval, the pairs (a[i], b[i]) resampled together (runs of the same
-    seeds): rliable's bootstrap resamples the pair indices, and `func` sees the matching values."""
+    seeds). `func` reduces the last axis: it gets (n,) arrays for the point and (reps, n) arrays
+    of matching resampled values for the interval."""
     x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if len(x) != len(y) or not len(x):
         return (float("nan"),) * 3
     point = float(func(x, y))
     if len(x) == 1:
         return point, point, point
-    index = np.arange(len(x), dtype=float).reshape(-1, 1)
-
-    def resampled(rows: np.ndarray) -> np.ndarray:
-        picked = rows[:, 0].astype(int)
-        return np.array([func(x[picked], y[picked])])
-
-    _, lo, hi = _bootstrap(index, resampled, reps, seed)
+    lo, hi = _bootstrap((np.arange(len(x)),), lambda rows: func(x[rows], y[rows]), reps, seed)
     return point, lo, hi
 
 
@@ -233,13 +230,13 @@ def paired_ratio_of_means(
     x, y = x[ok], y[ok]
     if len(x) < 2 or not y.mean():
         return float("nan"), float("nan"), float("nan"), len(x)
-    point, lo, hi = paired_interval(x, y, lambda u, v: u.mean() / v.mean(), reps, seed)
+    point, lo, hi = paired_interval(x, y, lambda u, v: u.mean(axis=-1) / v.mean(axis=-1), reps, seed)
     return point, lo, hi, len(x)
 
 
-def coefficient_of_variation(values: np.ndarray) -> float:
-    """Standard deviation (ddof 0) over mean."""
-    return float(np.std(values) / np.mean(values))
+def coefficient_of_variation(values: np.ndarray) -> Any:
+    """Standard deviation (ddof 0) over mean, along the last axis."""
+    return np.std(values, axis=-1) / np.mean(values, axis=-1)
 
 
 def probability_fewer(
@@ -247,23 +244,21 @@ def probability_fewer(
 ) -> tuple[float, float, float]:
     """P(a run of `a` needs fewer env steps than a run of `b`), ties counting half (rliable's
     probability of improvement of b over a, where more steps is worse), with a 95% interval."""
-    x, y = _column(a), _column(b)
+    x, y = _finite(a), _finite(b)
     if not len(x) or not len(y):
         return (float("nan"),) * 3
-    point = _improvement(y, x)
+    point = float(_improvement(y, x))
     if len(x) == 1 and len(y) == 1:
         return point, point, point
-    _, lo, hi = _bootstrap((y, x), lambda s, t: np.array([_improvement(s, t)]), reps, seed)
+    lo, hi = _bootstrap((y, x), _improvement, reps, seed)
     return point, lo, hi
 
 
-def _improvement(x: np.ndarray, y: np.ndarray) -> float:
-    """rliable's `probability_of_improvement` of one-column `x` over `y` (the Mann-Whitney U of x
-    over n_x n_y: pairs with x > y, ties counting half), without scipy's per-call overhead, which
-    made it most of a report's time inside the bootstrap."""
-    x, y = x[:, 0], y[:, 0]
-    pairs = x[:, None] - y[None, :]
-    return float(((pairs > 0).sum() + 0.5 * (pairs == 0).sum()) / pairs.size)
+def _improvement(x: np.ndarray, y: np.ndarray) -> Any:
+    """rliable's `probability_of_improvement` of `x` over `y` along the last axis: the Mann-Whitney
+    U of x over n_x n_y (pairs with x > y, ties counting half)."""
+    pairs = x[..., :, None] - y[..., None, :]
+    return ((pairs > 0).sum(axis=(-2, -1)) + 0.5 * (pairs == 0).sum(axis=(-2, -1))) / (x.shape[-1] * y.shape[-1])
 
 
 def success_auc(curve: pd.DataFrame, budget: float) -> float:
