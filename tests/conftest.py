@@ -95,7 +95,7 @@ def cli_in_process(*args: str) -> subprocess.CompletedProcess:
     and Meta-World's task setup (several seconds a call), so the many error checks and the
     continual, transfer, library and basic-launcher sweep runs use it; `cli` stays for what needs
     a process of its own: the entry point and its exit code, kill -9 and resume, the scratch
-    store the others are compared with, wandb, the default preset's run and the launchers that
+    store the others are compared with, wandb and the launchers that
     start processes."""
     from skill_builder.__main__ import run
 

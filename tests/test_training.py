@@ -14,7 +14,7 @@ from skill_builder.rl.training import build_model
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import read_curve, read_record
 
-from .conftest import TINY, cli, cli_in_process, copy_store
+from .conftest import TINY, cli_in_process, copy_store
 
 
 def test_tiny_train_run_writes_record_curve_and_loadable_skill(tiny_scratch_store) -> None:
@@ -92,7 +92,7 @@ def test_stop_callback_never_stops_below_threshold_or_before_window_full() -> No
 
 def test_reach_learns_to_90_percent_with_default_preset(store) -> None:
     # seed 3 reaches it in 46k env steps, seed 0 in 70k (results/study_v2): the same check, sooner
-    result = cli("mode=train", "task=reach-v3", "logger=disabled", "budget=demo", "seed=3", f"store={store}")
+    result = cli_in_process("mode=train", "task=reach-v3", "logger=disabled", "budget=demo", "seed=3", f"store={store}")
     assert result.returncode == 0, result.stderr
     directory = run_dir(store, "scratch", "reach-v3", 3)
     record = read_record(directory)
