@@ -7,7 +7,8 @@
 The protocol (every number a flag):
 
 1. rung 0: every preset x task x seeds 0-1, from scratch, to 300k env steps;
-2. rung 1: the better half of the presets (ranked below) on to 1M;
+2. rung 1: the better half of the presets (ranked below), and any preset alone best on some
+   task, on to 1M;
 3. rung 2: the best preset on to 3M, with a third seed.
 
 A run that reaches the threshold stops there (its cost is known); one that does not is paused at
@@ -87,33 +88,63 @@ def records(settings: Settings, seeds: tuple[int, ...] | None = None) -> list[Ru
     return out
 
 
-def score(settings: Settings, seeds: tuple[int, ...], steps: int) -> tuple[int, float]:
-    """(runs that reached the threshold within `steps`, censored mean steps to it): the ranking key."""
+def score(settings: Settings, seeds: tuple[int, ...], steps: int, task: str | None = None) -> tuple[int, float]:
+    """(runs that reached the threshold within `steps`, censored mean steps to it): the ranking key,
+    over every task or over one."""
     reached, spent = 0, []
     for r in records(settings, seeds):
+        if task is not None and r.task != task:
+            continue
         hit = r.cost is not None and r.cost <= steps
         reached += int(hit)
         spent.append(r.cost if hit else min(r.env_steps, steps))
     return reached, float(np.mean(spent)) if spent else math.inf
 
 
+def success_at(settings: Settings, task: str, seeds: tuple[int, ...], steps: int) -> float:
+    """The mean over `seeds` of a task's last recorded success rate within `steps` env steps."""
+    last = []
+    for seed in seeds:
+        curve = read_curve(run_dir(settings.store, SCRATCH, task, seed))
+        within = curve[curve["env_steps"] <= steps]
+        last.append(float(within["success_rate"].iloc[-1]) if len(within) else 0.0)
+    return float(np.mean(last))
+
+
+def task_winners(all_settings: dict[str, Settings], rung: Rung) -> set[str]:
+    """The presets that are alone best on some task at `rung`: most runs at the threshold, then the
+    fewest censored steps, then the highest success at the rung's budget. A preset that learns a
+    hard task slowly is kept for it even if it is slower on the easy ones."""
+    winners = set()
+    for task in next(iter(all_settings.values())).tasks:
+        keys = {}
+        for p in rung.presets:
+            reached, spent = score(all_settings[p], rung.seeds, rung.steps, task)
+            keys[p] = (reached, -spent, round(success_at(all_settings[p], task, rung.seeds, rung.steps), 6))
+        best = max(keys.values())
+        leaders = [p for p, k in keys.items() if k == best]
+        if len(leaders) == 1:
+            winners.add(leaders[0])
+    return winners
+
+
 def ladder(all_settings: dict[str, Settings], rungs: tuple[int, ...], seeds: int) -> list[Rung]:
     """The rungs as far as the records decide them: each rung's presets are the better half of
-    the previous rung's, ranked once every run of that rung is done (else the ladder stops)."""
+    the previous rung's and every preset alone best on some task (`task_winners`); the last rung
+    takes the best one. A rung is ranked once every run of it is done (else the ladder stops)."""
     presets = tuple(all_settings)
     out = [Rung(rungs[0], presets, tuple(range(seeds)))]
     for i, steps in enumerate(rungs[1:], start=1):
         prev = out[-1]
         if not all(_done(all_settings[p], prev) for p in prev.presets):
             break
-        ranked = sorted(
-            prev.presets,
-            key=lambda p: (
-                -score(all_settings[p], prev.seeds, prev.steps)[0],
-                score(all_settings[p], prev.seeds, prev.steps)[1],
-            ),
-        )
-        keep = ranked[: max(1, math.ceil(len(ranked) / 2))] if i < len(rungs) - 1 else ranked[:1]
+        keys = {p: score(all_settings[p], prev.seeds, prev.steps) for p in prev.presets}
+        ranked = sorted(prev.presets, key=lambda p: (-keys[p][0], keys[p][1]))
+        if i < len(rungs) - 1:
+            kept = set(ranked[: max(1, math.ceil(len(ranked) / 2))]) | task_winners(all_settings, prev)
+            keep = [p for p in ranked if p in kept]
+        else:
+            keep = ranked[:1]
         extra = (seeds,) if i == len(rungs) - 1 else ()
         out.append(Rung(steps, tuple(keep), prev.seeds + extra))
     return out
