@@ -113,3 +113,73 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
     assert (steps[1:] > steps[:-1]).all(), "a step was counted twice"
     log = "".join(p.read_text() for p in (tmp_path / "o").rglob(".submitit/*/*_log.out"))
     assert "resuming" in log and "from its checkpoint" in log
+
+
+def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path) -> None:
+    """A 2-minute job of a run that needs longer: Slurm signals it 60 s before its limit, submitit's
+    checkpoint requeues it (hydra.launcher.max_num_timeout=3), and the new start resumes the run
+    from its last checkpoint."""
+    store, out = tmp_path / "store", tmp_path / "o"
+    args = [
+        "-m",
+        "mode=train",
+        "task=reach-v3",
+        *TINY,
+        "budget.max_steps=150000",
+        "budget.checkpoint_every=10000",
+        "budget.threshold=1.0",
+        "budget.success_window=40",
+        f"store={store}",
+        f"outputs={out}",
+        *SLURM,
+        "hydra.launcher.timeout_min=2",
+        "hydra.launcher.signal_delay_s=60",
+    ]
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "skill_builder", *args],
+        cwd="/",
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.time() + 400
+        while not [p for p in out.rglob(".submitit/*/*_log.out") if "Requeued job" in p.read_text()]:
+            assert launcher.poll() is None and time.time() < deadline, "the job was never requeued"
+            time.sleep(1)
+        (job,) = {p.parent.name for p in out.rglob(".submitit/*/*_submitted.pkl")}
+        for _ in range(120):  # a requeued job waits for its begin time: let it start now
+            if "JobState=PENDING" in _scontrol("show", "job", job):
+                _scontrol("update", f"jobid={job}", "StartTime=now")
+                break
+            time.sleep(0.5)
+        output, _ = launcher.communicate(timeout=600)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 0, output[-2000:]
+    (log,) = out.rglob("multirun/train/*/0/app.log")
+    assert "from its checkpoint at" in log.read_text()  # the second start went on from the first's steps
+    folder = run_dir(store, "scratch", "reach-v3", 0)
+    record, steps = read_record(folder), read_curve(folder)["env_steps"].to_numpy()
+    assert record.outcome in ("success", "budget") and record.env_steps == steps[-1]
+    assert (steps[1:] > steps[:-1]).all(), "a step was counted twice"
+    assert "Restarts=1" in _scontrol("show", "job", job)
+
+
+def test_the_pipeline_on_slurm_gives_the_stores_of_the_local_launcher(slurm_conf, tmp_path) -> None:
+    """experiments/slurm/pipeline_check.sh: every stage of experiments/stages.sh (scratch, matrix,
+    costs, continual runs of every rule, report) on the basic launcher and through Slurm arrays,
+    then the stores compared run by run and continual run by continual run."""
+    env = {**os.environ, "OUT": str(tmp_path), "PY": sys.executable}
+    done = subprocess.run(
+        ["bash", str(ROOT / "experiments" / "slurm" / "pipeline_check.sh")],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        env=env,
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert "6 runs and 4 continual runs compared: no difference(s)" in done.stdout
+    assert list((tmp_path / "slurm" / "multirun").glob("*/*/.submitit"))  # the Slurm half went through submitit
+    assert (tmp_path / "slurm" / "store" / "report" / "summary.md").exists()

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The whole pipeline (experiments/stages.sh: scratch, matrix, costs, continual, report) at a tiny
+# budget (experiment=pipeline_tiny), once on Hydra's basic launcher and once through the Slurm
+# launcher, then the two stores diffed (experiments/compare_stores.py; exit 1 on a difference).
+#   bash experiments/slurm/local_cluster.sh up && export SLURM_CONF=/tmp/skill-builder-slurm/slurm.conf
+#   bash experiments/slurm/pipeline_check.sh            # PARTITION=local, OUT=outputs/pipeline_check
+# DRIVER=1 submits the Slurm half as a Slurm job of its own (experiments/slurm/submit.sh) and
+# waits for it, as a user who logs out would.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export PY=${PY:-$PWD/.venv/bin/python} SEEDS=${SEEDS:-0}
+OUT=${OUT:-$PWD/outputs/pipeline_check}
+SLURM="hydra/launcher=slurm hydra.launcher.partition=${PARTITION:-local} hydra.launcher.timeout_min=30"
+
+stages() {  # $1: the run's name; the rest: launcher overrides
+  local name=$1
+  shift
+  EXP="experiment=pipeline_tiny store=$OUT/$name/store outputs=$OUT/$name" LAUNCH="$*" bash experiments/stages.sh
+}
+
+time stages local
+if [ "${DRIVER:-0}" = 1 ]; then
+  job=$(EXP="experiment=pipeline_tiny store=$OUT/slurm/store outputs=$OUT/slurm" LAUNCH="$SLURM" \
+    bash experiments/slurm/submit.sh experiments/stages.sh)
+  echo "driver job $job submitted; waiting for it"
+  while squeue -h -j "$job" 2>/dev/null | grep -q .; do sleep 5; done
+else
+  time stages slurm $SLURM
+fi
+$PY experiments/compare_stores.py "$OUT/local/store" "$OUT/slurm/store"
