@@ -1,13 +1,17 @@
 """Replay the race (skill_builder/plan/race.py) on the committed transfer curves of every store.
 
-    python experiments/replay_schedule.py [--margins 0 0.25 0.5 1 inf] [--stores results/study_v2 ...]
+    python experiments/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--stores ...]
 
-Per store and margin: the share of the full matrix's transfer env steps the race spends (both
-counted to the threshold, as the plan needs them; the scratch runs every plan needs are left out
-of both), how many tree edges the verification carried on, whether the race's optimal tree is
-the full matrix's, its regret (the tree's expected total on the full matrix over the optimum's,
-minus 1) and the rank correlation of the edge weights per target. Runs are deterministic, so the
-replay is what the race would have measured. Writes the table to `--out` (markdown) as well.
+Per store and setting (seeds raced first; margin; the halving's first rung, 0 = no halving, its
+signal an arm's success rate, then its mean return, at the rung; and whether an arm below the
+target's scratch curve at a rung stops too): the share of the full matrix's transfer env steps
+the race spends (both counted to the threshold, as the plan needs them; the scratch runs every
+plan needs are left out of both), how many tree edges the verification carried on, whether the
+race's optimal tree is the full matrix's, its regret (the tree's expected total on the full
+matrix over the optimum's, minus 1) and the rank correlation of the edge weights per target. Runs
+are deterministic, so the replay is what the race would have measured. Writes the table to `--out` (markdown) as well,
+and the trade-off over every store (mean share of the steps against the worst regret, per
+setting) into docs/race.md.
 """
 
 from __future__ import annotations
@@ -24,8 +28,9 @@ if str(PROJECT_ROOT) not in sys.path:
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.curriculum import Curriculum, plan  # noqa: E402
-from skill_builder.plan.race import full_spent, rank_correlation, run_race  # noqa: E402
-from skill_builder.store.records import RunRecord, load_records  # noqa: E402
+from skill_builder.plan.race import Halving, Signal, full_spent, rank_correlation, run_race  # noqa: E402
+from skill_builder.store.layout import run_dir  # noqa: E402
+from skill_builder.store.records import RunRecord, load_records, read_curve  # noqa: E402
 
 STORES = [
     "results/study_v2",
@@ -51,8 +56,47 @@ def total_on(tree: Curriculum, full: object) -> float:
     return float(sum(full.at[base, target] for target, base in tree.parent.items()))
 
 
-def replay_store(store: Path, margins: list[float], first_seeds: list[int | None]) -> list[dict[str, object]]:
-    """One row per setting (first seeds x margin) for `store`."""
+def curve_signal(store: Path) -> tuple[Signal, object]:
+    """The halving's signals from the recorded curves: an arm's (success rate, mean return) at the
+    last point of its curve within the given env steps ((-inf, -inf) before its first point), and
+    the same for learning the target from scratch (the mean over its scratch seeds)."""
+    curves: dict[tuple[str, str, int], object] = {}
+
+    def at(key: tuple[str, str, int], steps: int) -> tuple[float, float]:
+        if key not in curves:
+            curves[key] = read_curve(run_dir(store, *key))
+        within = curves[key][curves[key]["env_steps"] <= steps]
+        if not len(within):
+            return (-math.inf, -math.inf)
+        return (float(within["success_rate"].iloc[-1]), float(within["mean_return"].iloc[-1]))
+
+    def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
+        return at((record.base, record.task, record.seed), steps)
+
+    seeds: dict[str, list[int]] = {}
+    for folder in sorted((store / "runs").glob(f"{SCRATCH}__*/seed*")):
+        if (folder / "record.json").exists() and folder.name[4:].isdigit():
+            seeds.setdefault(folder.parent.name.split("__", 1)[1], []).append(int(folder.name[4:]))
+
+    def scratch(task: str, steps: int) -> tuple[float, ...]:
+        points = [at((SCRATCH, task, k), steps) for k in seeds.get(task, [])]
+        return tuple(sum(p[i] for p in points) / len(points) for i in range(2)) if points else (-math.inf,) * 2
+
+    return signal, scratch
+
+
+def settings(
+    first_seeds: list[int | None], margins: list[float], rungs: list[int]
+) -> list[tuple[int | None, float, int, bool]]:
+    """(first seeds, margin, the halving's first rung, against scratch): without halving, the
+    scratch arm does not apply."""
+    return [
+        (s, m, f, vs) for s in first_seeds for m in margins for f in rungs for vs in ((False, True) if f else (False,))
+    ]
+
+
+def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -> list[dict[str, object]]:
+    """One row per setting of `grid` for `store`."""
     records, _ = load_records(store)
     tasks = sorted({r.task for r in records if r.base != SCRATCH} | {r.base for r in records if r.base != SCRATCH})
     full_w = weights(records, tasks)
@@ -62,9 +106,11 @@ def replay_store(store: Path, margins: list[float], first_seeds: list[int | None
     def tree_edges(recs: list[RunRecord]) -> list[tuple[str, str]]:
         return [(b, t) for t, b in optimal(recs, tasks).parent.items() if b != SCRATCH]
 
+    signal, scratch = curve_signal(store)
     rows = []
-    for seeds, margin in [(s, m) for s in first_seeds for m in margins]:
-        result = run_race(records, tasks, margin, tree_edges, seeds)
+    for seeds, margin, first, vs_scratch in grid:
+        halving = Halving(signal, first, scratch=scratch if vs_scratch else None) if first else None
+        result = run_race(records, tasks, margin, tree_edges, seeds, halving)
         race_w = weights(result.records, tasks)
         tree = plan(race_w, "optimal", tasks=tasks)
         rows.append(
@@ -72,6 +118,8 @@ def replay_store(store: Path, margins: list[float], first_seeds: list[int | None
                 "store": str(store.relative_to(PROJECT_ROOT)) if store.is_relative_to(PROJECT_ROOT) else str(store),
                 "first_seeds": "all" if seeds is None else seeds,
                 "margin": margin,
+                "halving": first,
+                "vs_scratch": vs_scratch,
                 "spent": result.spent,
                 "full": full,
                 "share": result.spent / full if full else math.nan,
@@ -86,22 +134,49 @@ def replay_store(store: Path, margins: list[float], first_seeds: list[int | None
 
 def markdown(rows: list[dict[str, object]]) -> str:
     lines = [
-        "| store | first seeds | margin | env steps (race / full) | share | edges verified | same tree | regret "
-        "| rank corr. |",
-        "|---|---:|---:|---:|---:|---:|---|---:|---:|",
+        "| store | first seeds | margin | halving from | vs scratch | env steps (race / full) | share "
+        "| edges verified | same tree | regret | rank corr. |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['store']} | {r['first_seeds']} | {r['margin']:g} | {r['spent']:,} / {r['full']:,} "
+            f"| {r['store']} | {r['first_seeds']} | {r['margin']:g} | {_rung(r['halving'])} "
+            f"| {'yes' if r['vs_scratch'] else 'no'} | {r['spent']:,} / {r['full']:,} "
             f"| {r['share']:.0%} | "
             f"{r['verified_edges']} | {'yes' if r['same_tree'] else 'no'} | {r['regret']:.1%} | {r['rank_corr']:.2f} |"
         )
     return "\n".join(lines) + "\n"
 
 
+def _rung(first: object) -> str:
+    return f"{int(first) // 1000}k" if first else "off"
+
+
+def tradeoff(rows: list[dict[str, object]]) -> str:
+    """Per setting, over every store: the mean share of the full matrix's steps, the worst and the
+    mean regret, and the stores whose optimal tree the race recovered."""
+    import pandas as pd
+
+    frame = pd.DataFrame(rows)
+    lines = [
+        "| first seeds | margin | halving from | vs scratch | mean share | worst regret | mean regret | same tree |",
+        "|---:|---:|---:|---|---:|---:|---:|---:|",
+    ]
+    keys = ["first_seeds", "margin", "halving", "vs_scratch"]
+    for (seeds, margin, first, vs), g in frame.groupby(keys, sort=False):
+        lines.append(
+            f"| {seeds} | {margin:g} | {_rung(first)} | {'yes' if vs else 'no'} | {g['share'].mean():.0%} "
+            f"| {g['regret'].max():.1%} "
+            f"| {g['regret'].mean():.1%} | {int(g['same_tree'].sum())}/{len(g)} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.5, math.inf])
+    parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.5])
+    rungs = [0, 10_000, 15_000, 20_000, 25_000]
+    parser.add_argument("--halving", type=int, nargs="+", default=rungs, help="first rung; 0: none")
     parser.add_argument("--first-seeds", type=int, nargs="+", default=[1, 0], help="0: every seed from the start")
     parser.add_argument("--stores", type=Path, nargs="+", default=[PROJECT_ROOT / s for s in STORES])
     parser.add_argument("--doc", type=Path, default=PROJECT_ROOT / "docs" / "race.md", help="its table is rebuilt")
@@ -109,16 +184,19 @@ def main() -> None:
     args = parser.parse_args()
     first = [s or None for s in args.first_seeds]
     rows = [
-        row for store in args.stores if store.exists() for row in replay_store(store.resolve(), args.margins, first)
+        row
+        for store in args.stores
+        if store.exists()
+        for row in replay_store(store.resolve(), settings(first, args.margins, args.halving))
     ]
-    text = markdown(rows)
+    text, summary = markdown(rows), tradeoff(rows)
     args.out.write_text(text)
     if args.doc.exists():
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from doc_tables import paste
 
-        paste(args.doc, "race-replay", text)
-    print(text + f"wrote {args.out}")
+        paste(args.doc, "race-tradeoff", summary)
+    print(text + "\n" + summary + f"wrote {args.out}")
 
 
 if __name__ == "__main__":

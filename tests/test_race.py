@@ -6,7 +6,7 @@ import math
 
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
-from skill_builder.plan.race import OUTRUN, cut, full_spent, race_steps, run_race
+from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
 from skill_builder.store.records import RunRecord
 
 TASKS = ["a", "b", "c"]
@@ -26,6 +26,25 @@ def test_the_first_to_the_threshold_stops_the_others() -> None:
     stopped = cut(arms[1], 30_000)
     assert stopped.outcome == OUTRUN and stopped.cost is None and stopped.env_steps == 30_000
     assert cut(arms[0], 30_000) == arms[0]
+
+
+def test_halving_stops_the_worse_half_at_each_rung_and_the_arms_behind_scratch() -> None:
+    # four arms into d; success rates known at every step: a learns fastest, c never moves
+    arms = [run("a", "d", 90_000, 90_000), run("b", "d", 120_000, 120_000)]
+    arms += [run("c", "d", None, 200_000), run("e", "d", None, 150_000)]
+    speed = {"a": 1e-5, "b": 8e-6, "c": 0.0, "e": 2e-6}
+
+    def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
+        return (min(1.0, speed[record.base] * steps),)
+
+    # rung 20k: a, b go on (c, e stop there); rung 40k: a goes on (b stops); a reaches it at 90k
+    assert race_steps(arms, 0.0, Halving(signal, 20_000)) == [90_000, 40_000, 20_000, 20_000]
+    assert race_steps(arms, 0.0) == [90_000, 90_000, 90_000, 90_000]  # without halving: lockstep to a's cost
+    # a lone arm that stays behind learning from scratch stops at the first rung where it is
+    behind = Halving(signal, 20_000, scratch=lambda task, steps: (min(1.0, 4e-6 * steps),))
+    assert race_steps([arms[3]], 0.0, behind) == [20_000]
+    assert race_steps([arms[0]], 0.0, behind) == [90_000]  # ahead of scratch: runs to the threshold
+    assert race_steps([arms[3]], 0.0, Halving(signal, 20_000)) == [150_000]  # no scratch arm: its own end
 
 
 def _matrix(seeds: int = 1) -> list[RunRecord]:

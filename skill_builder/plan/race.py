@@ -10,6 +10,10 @@ censored run is measured to its end (its run carried on), and the plan made agai
 tree stands on complete runs only (the second-cheapest edges are measured only where the tree
 needs them, e.g. where the cheapest edges form a cycle).
 
+With `Halving`, the race also stops the worse half of its arms at geometric rungs (successive
+halving on a signal of their curves), so a race whose arms all fail, or one with a slow winner,
+does not run every loser to its end.
+
 Runs are deterministic, so a run stopped at k steps is the prefix of the same run carried on:
 the race is replayed exactly on the recorded runs of a full matrix (`replay`). Plain data only.
 """
@@ -35,18 +39,53 @@ def spent_at(record: RunRecord) -> int:
     return int(record.cost) if record.cost is not None else int(record.env_steps)
 
 
-def race_steps(arms: Sequence[RunRecord], margin: float) -> list[int]:
+Signal = Callable[[RunRecord, int], tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class Halving:
+    """Successive halving inside each race: at `first` env steps, and every `factor` times further
+    on, the arms still running are ranked by `signal` (the arm's learning curve up to then, higher
+    is better: e.g. its success rate, then its return) and only the better half goes on; the last
+    arm left runs to its own end (unless it falls behind `scratch`). An arm that ends (rejected,
+    capped) before a rung drops out."""
+
+    signal: Signal
+    first: int
+    factor: float = 2.0
+    # the signal learning from scratch gives at that many env steps on the arm's target: an arm
+    # below it at a rung stops too (the scratch arm of the race, which the plan always has)
+    scratch: Callable[[str, int], tuple[float, ...]] | None = None
+
+
+def race_steps(arms: Sequence[RunRecord], margin: float, halving: Halving | None = None) -> list[int]:
     """The env steps each arm of one race gets: all advance in lockstep, and the ones still
     running stop at (1 + margin) x the first arm's steps to the threshold (an infinite margin,
-    or no arm reaching it, runs every arm to its own end)."""
+    or no arm reaching it, runs every arm to its own end); with `halving`, the worse half of the
+    arms still running also stops at each of its rungs."""
     if margin < 0:
         raise ValueError(f"margin={margin} must be at least 0 (the winner runs to its own cost)")
     ends = [spent_at(r) for r in arms]
-    reached = [r.cost for r in arms if r.cost is not None]
-    if not reached or math.isinf(margin):
-        return ends
-    stop = int(min(reached) * (1 + margin))
-    return [min(end, stop) for end in ends]
+    given = list(ends)
+    alive = list(range(len(arms)))
+    at: float = halving.first if halving else math.inf
+    while True:
+        hits = [arms[i].cost for i in alive if arms[i].cost is not None and arms[i].cost <= at]
+        if hits:  # the first arm still running to reach the threshold ends the race
+            stop = math.inf if math.isinf(margin) else int(min(hits) * (1 + margin))
+            return [min(given[i], stop) if i in alive else given[i] for i in range(len(arms))]
+        running = [i for i in alive if ends[i] > at]
+        if halving is None or not running or (len(running) == 1 and halving.scratch is None):
+            return given
+        ranked = sorted(running, key=lambda i: halving.signal(arms[i], int(at)), reverse=True)
+        alive = ranked[: math.ceil(len(ranked) / 2)]
+        if halving.scratch is not None:
+            alive = [i for i in alive if halving.signal(arms[i], int(at)) >= halving.scratch(arms[i].task, int(at))]
+        for i in set(running) - set(alive):
+            given[i] = int(at)
+        if not alive:
+            return given
+        at *= halving.factor
 
 
 def cut(record: RunRecord, steps: int) -> RunRecord:
@@ -83,6 +122,7 @@ def run_race(
     margin: float,
     tree_edges: Callable[[list[RunRecord]], list[tuple[str, str]]],
     first_seeds: int | None = None,
+    halving: Halving | None = None,
 ) -> RaceResult:
     """Race every target on the recorded runs, then carry on the censored runs of the chosen
     tree's edges (`tree_edges`: the plan's edges on some records) until it stands on complete runs.
@@ -96,7 +136,7 @@ def run_race(
     given: dict[int, int] = {}
     by_id: dict[int, RunRecord] = {}
     for (_, seed), arms in races(records, tasks).items():
-        for r, steps in zip(arms, race_steps(arms, margin), strict=True):
+        for r, steps in zip(arms, race_steps(arms, margin, halving), strict=True):
             by_id[id(r)] = r
             given[id(r)] = steps if seed in opened else 0
     verified: set[tuple[str, str]] = set()
