@@ -51,6 +51,21 @@ def _scontrol(*args: str) -> str:
     return subprocess.run(["scontrol", *args], capture_output=True, text=True, check=True).stdout
 
 
+def _launch(args: list[str]) -> subprocess.Popen:
+    """The launcher's process (`python -m skill_builder ARGS`), its output kept for the assertions."""
+    command = [sys.executable, "-m", "skill_builder", *args]
+    return subprocess.Popen(command, cwd="/", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _start_now(job: str) -> None:
+    """A requeued job waits for its begin time (about two minutes): let it start now."""
+    for _ in range(120):
+        if "JobState=PENDING" in _scontrol("show", "job", job):
+            _scontrol("update", f"jobid={job}", "StartTime=now")
+            return
+        time.sleep(0.5)
+
+
 def _curve(store: Path, task: str) -> pd.DataFrame:
     return read_curve(run_dir(store, "scratch", task, 0)).drop(columns="wall_time")
 
@@ -82,13 +97,7 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
         f"outputs={tmp_path / 'o'}",
         *SLURM,
     ]
-    launcher = subprocess.Popen(
-        [sys.executable, "-m", "skill_builder", *args],
-        cwd="/",
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    launcher = _launch(args)
     try:
         folder = run_dir(store, "scratch", "reach-v3", 0)
         deadline = time.time() + 300
@@ -97,11 +106,7 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
             time.sleep(0.5)
         (job,) = {p.parent.name.split("_")[0] for p in (tmp_path / "o").rglob(".submitit/*/*_submitted.pkl")}
         _scontrol("requeue", job)
-        for _ in range(120):  # a requeued job waits for its begin time: let it start now
-            if "JobState=PENDING" in _scontrol("show", "job", job):
-                _scontrol("update", f"jobid={job}", "StartTime=now")
-                break
-            time.sleep(0.5)
+        _start_now(job)
         out, _ = launcher.communicate(timeout=600)
     finally:
         if launcher.poll() is None:  # a failed test leaves no launcher waiting on its jobs
@@ -135,24 +140,14 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
         "hydra.launcher.timeout_min=2",
         "hydra.launcher.signal_delay_s=60",
     ]
-    launcher = subprocess.Popen(
-        [sys.executable, "-m", "skill_builder", *args],
-        cwd="/",
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    launcher = _launch(args)
     try:
         deadline = time.time() + 400
         while not [p for p in out.rglob(".submitit/*/*_log.out") if "Requeued job" in p.read_text()]:
             assert launcher.poll() is None and time.time() < deadline, "the job was never requeued"
             time.sleep(1)
         (job,) = {p.parent.name for p in out.rglob(".submitit/*/*_submitted.pkl")}
-        for _ in range(120):  # a requeued job waits for its begin time: let it start now
-            if "JobState=PENDING" in _scontrol("show", "job", job):
-                _scontrol("update", f"jobid={job}", "StartTime=now")
-                break
-            time.sleep(0.5)
+        _start_now(job)
         output, _ = launcher.communicate(timeout=600)
     finally:
         if launcher.poll() is None:
