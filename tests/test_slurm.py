@@ -8,6 +8,7 @@ tests do not run as root."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -159,7 +160,8 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
     record, steps = read_record(folder), read_curve(folder)["env_steps"].to_numpy()
     assert record.outcome in ("success", "budget") and record.env_steps == steps[-1]
     assert (steps[1:] > steps[:-1]).all(), "a step was counted twice"
-    assert "Restarts=1" in _scontrol("show", "job", job)
+    restarts = re.search(r"Restarts=(\d+)", _scontrol("show", "job", job))
+    assert restarts and int(restarts[1]) >= 1  # on a busy machine a second 2-minute slot may time out too
 
 
 def test_the_pipeline_on_slurm_gives_the_stores_of_the_local_launcher(slurm_conf, tmp_path) -> None:
