@@ -225,12 +225,14 @@ def mode_plan(cfg: DictConfig) -> None:
         model = f"cost model {cfg.curriculum.cost_model}"
     seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     curriculum = plan(costs, cfg.curriculum.rule, seed=seed, tasks=tasks)
-    prediction = None
+    prediction = simulated = None
     if not cfg.matrix and cfg.curriculum.draws > 0:
         from skill_builder.plan.predict import Model
 
         learner = Model(records, tasks, cfg.curriculum.prior_strength)
         prediction = learner.simulate(costs, cfg.curriculum.rule, cfg.curriculum.draws, seed=seed).to_dict()
+        if cfg.curriculum.rule == "optimal":
+            simulated = _cheapest_tree(learner, costs, curriculum, cfg.curriculum.draws, seed)
     path = output_dir() / "curriculum.json"
     write_json(
         path,
@@ -240,6 +242,7 @@ def mode_plan(cfg: DictConfig) -> None:
             "matrix": cfg.matrix,
             "cost_model": None if cfg.matrix else cfg.curriculum.cost_model,
             "prediction": prediction,
+            "simulated_cheapest": simulated,
         },
     )
     from skill_builder.analysis.figures import plot_trees
@@ -259,6 +262,34 @@ def mode_plan(cfg: DictConfig) -> None:
             f"predictive distribution ({p['draws']:.0f} simulated runs, prior strength {strength:g}): "
             f"mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, {p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}]"
         )
+    if simulated is not None:
+        print(simulated["line"])
+
+
+def _cheapest_tree(learner: Any, costs: Any, edmonds: Any, draws: int, seed: int) -> dict[str, Any]:
+    """The candidate tree the learner would pay least on (plan.predict.Model.cheapest), and
+    whether it is the one Edmonds picks on the point-estimate weights."""
+    ranked = learner.cheapest(costs, draws, seed)
+    best, best_pred = ranked[0]
+    ours = next(pred for tree, pred in ranked if tree.parent == edmonds.parent)
+    same = best.parent == edmonds.parent
+    edges = ", ".join(f"{b} -> {t}" for t, b in sorted(best.parent.items()) if edmonds.parent[t] != b)
+    line = (
+        f"simulated cheapest of {len(ranked)} candidate trees: "
+        + (
+            f"the Edmonds tree (mean {ours.mean:,.0f})"
+            if same
+            else f"differs from Edmonds in {edges}: mean {best_pred.mean:,.0f} against {ours.mean:,.0f}"
+        )
+    )
+    return {
+        "candidates": len(ranked),
+        "same_as_edmonds": same,
+        "parent": best.parent,
+        "mean": best_pred.mean,
+        "edmonds_mean": ours.mean,
+        "line": line,
+    }
 
 
 def mode_continual(cfg: DictConfig) -> None:

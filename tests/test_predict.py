@@ -62,3 +62,38 @@ def test_the_posterior_reads_three_of_three_as_likely_and_moves_with_a_new_attem
     after = Model(_store([run("a", "b", None, 15_000, seed=3)]), TASKS, prior_strength=2.0)
     assert after.posterior_mean("a", "b") < model.posterior_mean("a", "b")
     assert abs(after.posterior_mean("a", "b") - (2 * after.pooled + 3) / 6) < 1e-12
+
+
+def test_the_cheapest_tree_under_the_posterior_avoids_a_cheap_edge_whose_failure_is_dear() -> None:
+    # a -> b succeeded once (10k, against 100k from scratch): Edmonds on the point estimates
+    # takes it; but transfers here fail two times in three, and a failure spends 150k before it
+    # is given up, so the learner pays less, on average, by learning b from scratch
+    records = [run("scratch", "a", 100_000, 100_000), run("scratch", "b", 100_000, 100_000)]
+    records += [run("a", "b", 10_000, 10_000)] + [run("b", "a", None, 150_000, s) for s in range(2)]
+    tasks = ["a", "b"]
+    weights = edge_costs(records, tasks, "expected")
+    assert plan(weights, "optimal", tasks=tasks).parent == {"a": "scratch", "b": "a"}
+    ranked = Model(records, tasks, prior_strength=2.0).cheapest(weights, draws=400)
+    assert ranked[0][0].parent == {"a": "scratch", "b": "scratch"}
+    assert {tuple(sorted(t.parent.items())) for t, _ in ranked} >= {(("a", "scratch"), ("b", "a"))}
+    # certain edges: the simulated cheapest is Edmonds's tree
+    certain = Model(_store(), TASKS, prior_strength=0.0).cheapest(edge_costs(_store(), TASKS, "expected"), draws=20)
+    assert certain[0][0].parent == plan(edge_costs(_store(), TASKS, "expected"), "optimal", tasks=TASKS).parent
+
+
+def test_mode_plan_prints_the_predictive_distribution_and_the_simulated_cheapest_tree(tmp_path) -> None:
+    from skill_builder.store.files import read_json
+
+    from .conftest import ROOT, cli_in_process
+
+    store = ROOT / "results" / "demo_prediction"  # committed records, only read
+    result = cli_in_process(
+        "mode=plan", f"store={store}", "curriculum.draws=200", "logger=disabled", f"outputs={tmp_path}"
+    )
+    assert result.returncode == 0, result.stderr
+    assert "predictive distribution (200 simulated runs, prior strength 2)" in result.stdout
+    (path,) = tmp_path.rglob("curriculum.json")
+    saved = read_json(path)
+    cheapest = saved["simulated_cheapest"]
+    assert cheapest["line"] in result.stdout and cheapest["same_as_edmonds"] == (cheapest["parent"] == saved["parent"])
+    assert saved["prediction"]["lo90"] <= cheapest["edmonds_mean"] <= saved["prediction"]["hi90"]

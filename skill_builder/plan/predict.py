@@ -7,6 +7,11 @@ the tasks in the tree's order, each attempt a success (it pays its steps to the 
 failure (it pays the steps a failed attempt spends, its edge is removed and the rest re-planned,
 down to the scratch fallback). The totals of all draws are the predictive distribution.
 
+`Model.cheapest` ranks candidate trees by what the learner would pay on them (Edmonds on the
+point-estimate weights, its neighbours without one of its transfer edges, Edmonds on matrices
+drawn from the posteriors), each simulated from the same random numbers: the tree Edmonds picks
+on mean weights is not always the one with the least expected total once its edges may fail.
+
 - Success probability of an edge: Beta(s m + k, s (1 - m) + n - k) for k successes in n attempts,
   with m the pooled success rate of every transfer in the records and s = `prior_strength`
   attempts: pooled because a new seed of an edge behaves like the store's transfers until the
@@ -38,7 +43,7 @@ import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
-from skill_builder.plan.curriculum import plan
+from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.store.records import RunRecord
 
 
@@ -118,13 +123,54 @@ class Model:
         pooled = self.success_ratios if success else self.failure_ratios
         return float(rng.choice(pooled)) * scratch if pooled else scratch
 
-    def simulate(self, weights: pd.DataFrame, rule: str, draws: int, seed: int = 0) -> Prediction:
-        """The totals of `draws` simulated continual runs planned with `rule` on `weights`."""
+    def simulate(
+        self, weights: pd.DataFrame, rule: str, draws: int, seed: int = 0, first: Curriculum | None = None
+    ) -> Prediction:
+        """The totals of `draws` simulated continual runs planned with `rule` on `weights`; with
+        `first`, each run follows that tree until its first failed attempt, then re-plans."""
         rng = np.random.default_rng(seed)
-        totals = np.array([self._one(weights, rule, rng, seed) for _ in range(draws)], dtype=float)
+        totals = np.array([self._one(weights, rule, rng, seed, first) for _ in range(draws)], dtype=float)
         return Prediction(totals)
 
-    def _one(self, weights: pd.DataFrame, rule: str, rng: np.random.Generator, seed: int) -> float:
+    def candidates(self, weights: pd.DataFrame, draws: int, seed: int = 0) -> list[Curriculum]:
+        """Trees worth simulating: Edmonds on `weights`, each of its neighbours without one of its
+        transfer edges, and Edmonds on `draws` matrices drawn from the edges' posteriors (each
+        edge's expected cost at a drawn success probability); every tree once."""
+        best = plan(weights, "optimal", tasks=self.tasks)
+        trees = [best] + [
+            plan(weights, "optimal", tasks=self.tasks, removed=[(b, t)]) for t, b in best.parent.items() if b != SCRATCH
+        ]
+        rng = np.random.default_rng(seed)
+        trees += [plan(self._drawn_weights(weights, rng), "optimal", tasks=self.tasks) for _ in range(draws)]
+        unique: dict[tuple[tuple[str, str], ...], Curriculum] = {}
+        for tree in trees:
+            unique.setdefault(tuple(sorted(tree.parent.items())), tree)
+        return list(unique.values())
+
+    def _drawn_weights(self, weights: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
+        """`weights` with every recorded edge's weight redrawn: p from its posterior, then
+        p x (mean success cost) + (1 - p) x (mean failure steps + the target's scratch weight)."""
+        drawn = weights.copy()
+        for (base, target), e in self.edges.items():
+            scratch = float(weights.at[SCRATCH, target])
+            cost = np.mean(e.costs) if e.costs else np.mean(self.success_ratios or [1.0]) * scratch
+            fail = np.mean(e.failures) if e.failures else np.mean(self.failure_ratios or [1.0]) * scratch
+            p = self._p(e, rng)
+            drawn.at[base, target] = p * cost + (1 - p) * (fail + scratch)
+        return drawn
+
+    def cheapest(
+        self, weights: pd.DataFrame, draws: int, seed: int = 0, tree_draws: int = 20
+    ) -> list[tuple[Curriculum, Prediction]]:
+        """The candidate trees with their simulated totals (the same random numbers for each, so
+        their differences are not seed noise), cheapest mean first."""
+        trees = self.candidates(weights, tree_draws, seed)
+        ranked = [(tree, self.simulate(weights, "optimal", draws, seed, first=tree)) for tree in trees]
+        return sorted(ranked, key=lambda tp: tp[1].mean)
+
+    def _one(
+        self, weights: pd.DataFrame, rule: str, rng: np.random.Generator, seed: int, first: Curriculum | None = None
+    ) -> float:
         p = {edge: self._p(e, rng) for edge, e in self.edges.items()}
         scratch = {t: float(rng.choice(v)) if v else float(weights.at[SCRATCH, t]) for t, v in self.scratch.items()}
         learned: dict[str, str] = {}
@@ -132,7 +178,10 @@ class Model:
         total = 0.0
         plan_seed = int(rng.integers(2**31)) if rule.startswith("random") else seed  # a random rule's tree varies
         while len(learned) < len(self.tasks):
-            tree = plan(weights, rule, plan_seed, tasks=self.tasks, learned=learned, removed=removed)
+            if first is not None and not removed:
+                tree = first
+            else:
+                tree = plan(weights, rule, plan_seed, tasks=self.tasks, learned=learned, removed=removed)
             task = next(t for t in tree.order if t not in learned)
             base = tree.parent[task]
             if base == SCRATCH or (base, task) not in self.edges:
