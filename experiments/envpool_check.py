@@ -17,22 +17,15 @@ second with random actions, 4 envs on one thread. Prints a markdown table.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-MT10 = [
-    "reach-v3",
-    "push-v3",
-    "pick-place-v3",
-    "door-open-v3",
-    "drawer-open-v3",
-    "drawer-close-v3",
-    "button-press-topdown-v3",
-    "peg-insert-side-v3",
-    "window-open-v3",
-    "window-close-v3",
-]
+# the MT10 names from the package (skill_builder.env.tasks imports none of its dependencies)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from skill_builder.env.tasks import MT10
 
 
 def envpool_id(task: str) -> str:
