@@ -6,6 +6,10 @@ rate, and scales them to the paper's setting: 10 tasks, 12M env steps per run, 3
 `--matrix-seeds` base seeds per edge, 4 rules x `--seeds` continual runs. Prints a markdown table.
 
     python experiments/estimate_cost.py [--store results/study_v2] [--bench outputs/bench/bench.json] [--rate N]
+    python experiments/estimate_cost.py --race-share 0.30   # the matrix measured by the race instead
+
+`--race-share` scales the matrix stage by the share of the full matrix's transfer steps a race
+spends, as `experiments/replay_schedule.py` measures it on the committed stores (docs/race.md).
 
 The rate is the benchmark's mean `train` rate when its JSON exists (`make bench` writes it), else
 `--rate` (default 1,400 env steps/s per one-core job: the low end of the default preset's rate
@@ -65,7 +69,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3, help="scratch seeds and continual seeds per rule")
     parser.add_argument("--matrix-seeds", type=int, default=3, help="base seeds per edge of the matrix")
     parser.add_argument("--max-steps", type=float, default=12e6)
+    parser.add_argument("--race-share", type=float, default=None, help="the race's share of the matrix's steps")
     args = parser.parse_args()
+    if args.race_share is not None and not 0 < args.race_share <= 1:
+        parser.error(f"--race-share={args.race_share} must be in (0, 1]")
 
     share = shares(args.store)
     rate, source = training_rate(args.bench, args.rate)
@@ -73,9 +80,10 @@ def main() -> None:
     rows = [
         ("scratch runs", n * s, share["scratch"]),
         (
-            f"matrix transfers (every ordered pair, {args.matrix_seeds} base seeds)",
+            f"matrix transfers (every ordered pair, {args.matrix_seeds} base seeds)"
+            + (f", raced: {args.race_share:.0%} of their steps" if args.race_share else ""),
             n * (n - 1) * args.matrix_seeds,
-            share["transfer"],
+            share["transfer"] * (args.race_share or 1.0),
         ),
         (f"continual runs (4 rules x {s} seeds, per task)", 4 * s * n, share["continual"]),
     ]
