@@ -94,6 +94,7 @@ def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget:
     """Forward transfer of each successful transfer attempt of the continual runs, against the
     mean over every from-scratch seed of its target (0 for tasks learned from scratch)."""
     rows = []
+    scratch_of: dict[str, list[pd.DataFrame]] = {}  # every run of a study shares its scratch seeds
     for s in summaries:
         for task, info in s["per_task"].items():
             ok = [a for a in info["attempts"] if a["outcome"] == "success"]
@@ -101,7 +102,9 @@ def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget:
                 continue
             attempt = ok[-1]
             ft = 0.0
-            scratch = _scratch_curves(store, task)
+            if task not in scratch_of:
+                scratch_of[task] = _scratch_curves(store, task)
+            scratch = scratch_of[task]
             if attempt["base"] != SCRATCH and scratch:
                 curve = read_curve(Path(s["_dir"]) / attempt["run_dir"])
                 ft = metrics.forward_transfer(curve, scratch, budget)
