@@ -274,13 +274,10 @@ def _cheapest_tree(learner: Any, costs: Any, edmonds: Any, draws: int, seed: int
     ours = next(pred for tree, pred in ranked if tree.parent == edmonds.parent)
     same = best.parent == edmonds.parent
     edges = ", ".join(f"{b} -> {t}" for t, b in sorted(best.parent.items()) if edmonds.parent[t] != b)
-    line = (
-        f"simulated cheapest of {len(ranked)} candidate trees: "
-        + (
-            f"the Edmonds tree (mean {ours.mean:,.0f})"
-            if same
-            else f"differs from Edmonds in {edges}: mean {best_pred.mean:,.0f} against {ours.mean:,.0f}"
-        )
+    line = f"simulated cheapest of {len(ranked)} candidate trees: " + (
+        f"the Edmonds tree (mean {ours.mean:,.0f})"
+        if same
+        else f"differs from Edmonds in {edges}: mean {best_pred.mean:,.0f} against {ours.mean:,.0f}"
     )
     return {
         "candidates": len(ranked),
@@ -314,6 +311,7 @@ def mode_continual(cfg: DictConfig) -> None:
     plan_seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     evaluation = OmegaConf.to_object(cfg.evaluation)
     root = continual_dir(settings.store, rule, cfg.seed)
+    first = _simulated_first(cfg, settings, costs, start, plan_seed)
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(
@@ -327,6 +325,7 @@ def mode_continual(cfg: DictConfig) -> None:
             cost_model=cfg.curriculum.cost_model,
             start=start,
             costs_info=costs_info,
+            first=first,
         )
         tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
         return summary, _continual_figures(summary, root, tracker)
@@ -341,6 +340,26 @@ def mode_continual(cfg: DictConfig) -> None:
         print("report of the whole store: run `mode=report` with the same overrides once the sweep is done")
     elif cfg.report_after:
         _store_report(cfg, settings, summary)
+
+
+def _simulated_first(cfg: DictConfig, settings: Any, costs: Any, start: Any, seed: int) -> Any:
+    """With `curriculum.planner=simulated`, the first tree: the candidate the simulated learner
+    pays least on (plan.predict.Model.cheapest, on the store's records); None otherwise, and for
+    a run that already holds learned tasks (a library or an extension: Edmonds plans around them)."""
+    if cfg.curriculum.planner != "simulated" or costs is None:
+        return None
+    if cfg.matrix:
+        raise UserError("curriculum.planner=simulated plans on the store's records, not on matrix=PATH; drop one")
+    if start.learned:
+        log.info("planner=simulated: this run holds learned tasks, so Edmonds plans its first tree")
+        return None
+    from skill_builder.plan.predict import Model
+    from skill_builder.store.records import planning_records
+
+    model = Model(planning_records(settings.store), list(settings.tasks), cfg.curriculum.prior_strength)
+    (best, prediction), *_ = model.cheapest(costs, cfg.curriculum.draws, seed)
+    log.info("planner=simulated: first tree %s (simulated mean %s)", best.parent, f"{prediction.mean:,.0f}")
+    return best
 
 
 def _print_start(settings: Any, start: Any) -> None:

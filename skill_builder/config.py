@@ -128,6 +128,10 @@ class CurriculumConfig:
     # transfers and worth `prior_strength` attempts.
     draws: int = 1000
     prior_strength: float = 2.0
+    # How `optimal` picks its first tree: edmonds (the arborescence of the point-estimate weights)
+    # | simulated (the candidate tree the simulated learner pays least on, plan.predict.Model.cheapest;
+    # re-plans after a rejection stay Edmonds's, as the simulation assumes)
+    planner: str = "edmonds"
 
 
 @dataclass

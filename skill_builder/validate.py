@@ -137,6 +137,9 @@ def _check_transfer(tr: Any) -> None:
     )
 
 
+PLANNERS = ("edmonds", "simulated")
+
+
 def _check_curriculum(c: Any) -> None:
     """The curriculum group: a known rule and cost model, a prediction's draws and prior strength."""
     _require(
@@ -149,6 +152,12 @@ def _check_curriculum(c: Any) -> None:
     )
     _require(c.draws >= 0, f"curriculum.draws={c.draws} must be 0 (no prediction) or a positive number of draws")
     _require(c.prior_strength >= 0, f"curriculum.prior_strength={c.prior_strength} must be a non-negative weight")
+    _require(c.planner in PLANNERS, f"unknown curriculum.planner '{c.planner}'; allowed: {', '.join(PLANNERS)}")
+    _require(
+        c.planner == "edmonds" or (c.rule == "optimal" and c.draws > 0),
+        f"curriculum.planner=simulated needs curriculum.rule=optimal and curriculum.draws > 0 "
+        f"(got rule '{c.rule}', draws {c.draws})",
+    )
 
 
 def _check_logger(lg: Any) -> None:

@@ -46,6 +46,12 @@ CASES = [
     ),
     # groups and modes
     ("unknown-curriculum-group", ["mode=plan", "curriculum=best"], "unknown curriculum 'best'"),
+    ("unknown-planner", ["mode=plan", "curriculum.planner=best"], "unknown curriculum.planner 'best'"),
+    (
+        "simulated-planner-of-a-random-rule",
+        ["mode=plan", "curriculum=random", "curriculum.planner=simulated"],
+        "curriculum.planner=simulated needs curriculum.rule=optimal",
+    ),
     ("unknown-curriculum-rule", [*PLAN, "curriculum.rule=best"], "unknown curriculum rule 'best'"),
     ("unknown-mode", ["mode=fly"], "unknown mode 'fly'"),
     ("unknown-budget-preset", ["mode=train", "task=reach-v3", "budget=huge"], "unknown budget 'huge'"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
@@ -97,3 +98,33 @@ def test_mode_plan_prints_the_predictive_distribution_and_the_simulated_cheapest
     cheapest = saved["simulated_cheapest"]
     assert cheapest["line"] in result.stdout and cheapest["same_as_edmonds"] == (cheapest["parent"] == saved["parent"])
     assert saved["prediction"]["lo90"] <= cheapest["edmonds_mean"] <= saved["prediction"]["hi90"]
+
+
+def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_path) -> None:
+    """curriculum.planner=simulated: the first tree is the simulated learner's cheapest, here not
+    Edmonds's (the store of the test above, on two MT10 tasks)."""
+    from hydra import compose, initialize_config_dir
+
+    from skill_builder.app import _simulated_first, planning_weights
+    from skill_builder.config import CONF_DIR, register
+    from skill_builder.learn.continual import Start
+    from skill_builder.learn.jobs import Settings
+    from skill_builder.store.layout import run_dir
+    from skill_builder.store.records import planning_records, write_record
+
+    a, b = "reach-v3", "drawer-close-v3"
+    store = tmp_path / "store"
+    runs = [run("scratch", a, 100_000, 100_000), run("scratch", b, 100_000, 100_000), run(a, b, 10_000, 10_000)]
+    runs += [run(b, a, None, 150_000, s) for s in range(2)]
+    for r in runs:
+        write_record(run_dir(store, r.base, r.task, r.seed), r, pd.DataFrame({"env_steps": [r.env_steps]}))
+    register()
+    overrides = ["task_set=pair", f"store={store}", "curriculum.planner=simulated", "curriculum.draws=400"]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    weights = planning_weights(cfg, planning_records(store), [a, b])
+    assert plan(weights, "optimal", tasks=[a, b]).parent == {a: "scratch", b: a}
+    first = _simulated_first(cfg, Settings.from_cfg(cfg), weights, Start(), seed=0)
+    assert first.parent == {a: "scratch", b: "scratch"}
+    held = Start(learned={a: "scratch"})  # a run that holds learned tasks: Edmonds plans around them
+    assert _simulated_first(cfg, Settings.from_cfg(cfg), weights, held, seed=0) is None

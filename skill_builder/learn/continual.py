@@ -348,9 +348,12 @@ def run_continual(
     cost_model: str = "expected",
     start: Start | None = None,
     costs_info: dict[str, Any] | None = None,
+    first: Curriculum | None = None,
 ) -> dict[str, Any]:
     """Learn every task of `settings.tasks` continually; write and return summary.json.
 
+    `first`: the tree to start from (curriculum.planner=simulated) instead of the rule's plan on
+    `costs`; the re-plans after a rejection are the rule's.
     `cost_model` names how `costs` priced the edges (None only for a run `start` says is done);
     `start` is what the run holds at step 0
     (`resolve_start`, by default without an initial library); `costs_info` says which runs the
@@ -364,7 +367,7 @@ def run_continual(
     library, progress = _begin_phase(settings, root, rule, start)
     plan_seed = seed if plan_seed is None else plan_seed
     replan = partial(_replan, costs, rule, plan_seed, settings.tasks, progress)
-    initial = replan()
+    initial = first if first is not None and not progress.learned else replan()
     log.info("curriculum (%s):\n%s", rule, initial.render())
     _learn(settings, root, seed, library, progress, initial, replan, tracker)
     per_task = _per_task(settings, seed, library, progress, start, evaluation or EvalConfig())
@@ -375,6 +378,7 @@ def run_continual(
         "seed": seed,
         "plan_seed": plan_seed,
         "cost_model": cost_model,
+        "planner": "simulated" if first is not None else "edmonds",
         "threshold": settings.budget.threshold,
         "tasks": settings.tasks,
         "order": list(progress.learned),
