@@ -29,15 +29,15 @@ CURVE_COLUMNS = ["env_steps", "episodes", "success_rate", "mean_return"]
 
 
 def runs(store: Path) -> dict[str, Any]:
-    """Run folder (relative to the store) -> (record fields, curve rows)."""
+    """Run folder (relative to the store) -> its record's fields and its curve's columns."""
     out = {}
     for folder in run_dirs(store):
         record = read_record(folder)
+        # NaN (a mean return before the first episode) as None, so that equal rows compare equal
         curve = read_curve(folder)[CURVE_COLUMNS].round(9)
-        out[str(folder.relative_to(store))] = (
-            {k: getattr(record, k) for k in RECORD_FIELDS},
-            curve.to_dict("list"),
-        )
+        curve = curve.astype(object).where(curve.notna(), None)
+        fields = {k: getattr(record, k) for k in RECORD_FIELDS}
+        out[str(folder.relative_to(store))] = {**fields, "curve": curve.to_dict("list")}
     return out
 
 
@@ -55,8 +55,13 @@ def continual(store: Path) -> dict[str, Any]:
         s = read_json(folder / "summary.json")
         plan = {k: s["curriculum"].get(k) for k in ("parent", "order", "predicted_cost")}
         replans = [(r["removed"], r["curriculum"]["parent"]) for r in s.get("replans", [])]
-        totals = {k: s["totals"][k] for k in ("env_steps", "attempts", "rejections")}
-        out[str(folder.relative_to(store))] = (plan, replans, _attempts(s), totals)
+        totals = {k: s["totals"].get(k, 0) for k in ("env_steps", "attempts", "rejections")}
+        out[str(folder.relative_to(store))] = {
+            "curriculum": plan,
+            "replans": replans,
+            "attempts": _attempts(s),
+            "totals": totals,
+        }
     return out
 
 
@@ -69,7 +74,8 @@ def differences(a: Path, b: Path) -> list[str]:
             if key not in left or key not in right:
                 lines.append(f"{kind} {key}: only in {a if key in left else b}")
             elif left[key] != right[key]:
-                lines.append(f"{kind} {key}: differs")
+                fields = [f for f in left[key] if left[key][f] != right[key].get(f)]
+                lines.append(f"{kind} {key}: differs in {', '.join(fields)}")
     return lines
 
 

@@ -91,7 +91,12 @@ def main() -> None:
         f"measured study: {args.store} ({share['budget']:,.0f} env steps per run); "
         f"training rate {rate:,.0f} env steps/s per one-core job, from {source}\n"
     )
-    print("| stage | runs | share of the budget used (measured) | env steps | core-hours |")
+    label = (
+        "share of the budget used (measured; the matrix's scaled by --race-share)"
+        if args.race_share
+        else ("share of the budget used (measured)")
+    )
+    print(f"| stage | runs | {label} | env steps | core-hours |")
     print("|---|---:|---:|---:|---:|")
     total_steps = total_hours = 0.0
     for name, runs, used in rows:

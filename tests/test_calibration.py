@@ -61,7 +61,7 @@ def test_the_ladder_keeps_the_better_half_and_each_tasks_best_then_one_preset(tm
     # because it is alone best on drawer-close (highest success at 300k); std_floor is dropped
     assert rungs[1] == calibrate.Rung(RUNGS[1], ("floors", "default", "rollout10k"), (0, 1))
 
-    for preset in rungs[1].presets:  # at 1M, rollout10k learns both tasks, the others neither
+    for preset in rungs[1].presets:  # at 1M rollout10k learns both tasks; the others only keep reach
         for task in runs[preset]:
             for seed in (0, 1):
                 learned = preset == "rollout10k" or runs[preset][task][0]

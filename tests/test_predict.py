@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
@@ -97,7 +98,8 @@ def test_mode_plan_prints_the_predictive_distribution_and_the_simulated_cheapest
     saved = read_json(path)
     cheapest = saved["simulated_cheapest"]
     assert cheapest["line"] in result.stdout and cheapest["same_as_edmonds"] == (cheapest["parent"] == saved["parent"])
-    assert saved["prediction"]["lo90"] <= cheapest["edmonds_mean"] <= saved["prediction"]["hi90"]
+    # the Edmonds tree, simulated as a candidate, is the rule's own prediction: the same runs
+    assert cheapest["edmonds_mean"] == pytest.approx(saved["prediction"]["mean"], rel=1e-12)
 
 
 def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_path) -> None:

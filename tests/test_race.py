@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
 from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
@@ -45,6 +47,8 @@ def test_halving_stops_the_worse_half_at_each_rung_and_the_arms_behind_scratch()
     assert race_steps([arms[3]], 0.0, behind) == [20_000]
     assert race_steps([arms[0]], 0.0, behind) == [90_000]  # ahead of scratch: runs to the threshold
     assert race_steps([arms[3]], 0.0, Halving(signal, 20_000)) == [150_000]  # no scratch arm: its own end
+    with pytest.raises(ValueError, match="first > 0 and factor > 1"):
+        Halving(signal, 0)
 
 
 def _matrix(seeds: int = 1) -> list[RunRecord]:

@@ -52,15 +52,18 @@ def _scontrol(*args: str) -> str:
     return subprocess.run(["scontrol", *args], capture_output=True, text=True, check=True).stdout
 
 
-def _launch(args: list[str]) -> subprocess.Popen:
-    """The launcher's process (`python -m skill_builder ARGS`), its output kept for the assertions."""
+def _launch(args: list[str], log: Path) -> subprocess.Popen:
+    """The launcher's process (`python -m skill_builder ARGS`), its output written to `log` (a
+    file, not a pipe, so a launcher that is polled rather than read never blocks on it)."""
     command = [sys.executable, "-m", "skill_builder", *args]
-    return subprocess.Popen(command, cwd="/", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    with log.open("w") as out:
+        return subprocess.Popen(command, cwd="/", stdout=out, stderr=subprocess.STDOUT, text=True)
 
 
-def _start_now(job: str) -> None:
-    """A requeued job waits for its begin time (about two minutes): let it start now."""
-    for _ in range(120):
+def _start_now(job: str, wait: float = 60) -> None:
+    """A requeued job waits for its begin time (about two minutes): let it start now (if it is
+    pending within `wait` seconds)."""
+    for _ in range(int(wait * 2)):
         if "JobState=PENDING" in _scontrol("show", "job", job):
             _scontrol("update", f"jobid={job}", "StartTime=now")
             return
@@ -98,7 +101,7 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
         f"outputs={tmp_path / 'o'}",
         *SLURM,
     ]
-    launcher = _launch(args)
+    launcher = _launch(args, tmp_path / "launcher.log")
     try:
         folder = run_dir(store, "scratch", "reach-v3", 0)
         deadline = time.time() + 300
@@ -108,7 +111,8 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
         (job,) = {p.parent.name.split("_")[0] for p in (tmp_path / "o").rglob(".submitit/*/*_submitted.pkl")}
         _scontrol("requeue", job)
         _start_now(job)
-        out, _ = launcher.communicate(timeout=600)
+        launcher.wait(timeout=600)
+        out = (tmp_path / "launcher.log").read_text()
     finally:
         if launcher.poll() is None:  # a failed test leaves no launcher waiting on its jobs
             launcher.kill()
@@ -141,15 +145,18 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
         "hydra.launcher.timeout_min=2",
         "hydra.launcher.signal_delay_s=60",
     ]
-    launcher = _launch(args)
+    launcher = _launch(args, tmp_path / "launcher.log")
     try:
         deadline = time.time() + 400
         while not [p for p in out.rglob(".submitit/*/*_log.out") if "Requeued job" in p.read_text()]:
             assert launcher.poll() is None and time.time() < deadline, "the job was never requeued"
             time.sleep(1)
-        (job,) = {p.parent.name for p in out.rglob(".submitit/*/*_submitted.pkl")}
-        _start_now(job)
-        output, _ = launcher.communicate(timeout=600)
+        (job,) = {p.parent.name.split("_")[0] for p in out.rglob(".submitit/*/*_submitted.pkl")}
+        deadline = time.time() + 900
+        while launcher.poll() is None:  # on a busy machine the job may time out again: release each requeue
+            assert time.time() < deadline, "the launcher never ended"
+            _start_now(job, wait=2)
+        output = (tmp_path / "launcher.log").read_text()
     finally:
         if launcher.poll() is None:
             launcher.kill()

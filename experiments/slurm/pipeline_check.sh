@@ -5,12 +5,14 @@
 #   bash experiments/slurm/local_cluster.sh up && export SLURM_CONF=/tmp/skill-builder-slurm/slurm.conf
 #   bash experiments/slurm/pipeline_check.sh            # PARTITION=local, OUT=outputs/pipeline_check
 # DRIVER=1 submits the Slurm half as a Slurm job of its own (experiments/slurm/submit.sh) and
-# waits for it, as a user who logs out would.
+# waits for it, as a user who logs out would. Both stores start empty: OUT's earlier stores are
+# removed first, so a rerun never compares old results.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export PY=${PY:-$PWD/.venv/bin/python} SEEDS=${SEEDS:-0}
 OUT=${OUT:-$PWD/outputs/pipeline_check}
 SLURM="hydra/launcher=slurm hydra.launcher.partition=${PARTITION:-local} hydra.launcher.timeout_min=30"
+rm -rf "$OUT/local" "$OUT/slurm"
 
 stages() {  # $1: the run's name; the rest: launcher overrides
   local name=$1
@@ -23,8 +25,11 @@ if [ "${DRIVER:-0}" = 1 ]; then
   job=$(EXP="experiment=pipeline_tiny store=$OUT/slurm/store outputs=$OUT/slurm" LAUNCH="$SLURM" \
     bash experiments/slurm/submit.sh experiments/stages.sh)
   echo "driver job $job submitted; waiting for it"
-  while squeue -h -j "$job" 2>/dev/null | grep -q .; do sleep 5; done
+  rc=outputs/slurm/driver-$job.rc  # submit.sh's driver writes its exit code there when it ends
+  until [ -f "$rc" ]; do sleep 5; done
+  [ "$(cat "$rc")" = 0 ] || { echo "error: driver job $job failed (exit $(cat "$rc")); see outputs/slurm/driver-$job.log" >&2; exit 1; }
 else
   time stages slurm $SLURM
 fi
+[ -f "$OUT/slurm/store/report/summary.md" ] || { echo "error: the Slurm run wrote no report" >&2; exit 1; }
 $PY experiments/compare_stores.py "$OUT/local/store" "$OUT/slurm/store"

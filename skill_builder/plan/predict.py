@@ -9,7 +9,7 @@ down to the scratch fallback). The totals of all draws are the predictive distri
 
 `Model.cheapest` ranks candidate trees by what the learner would pay on them (Edmonds on the
 point-estimate weights, its neighbours without one of its transfer edges, Edmonds on matrices
-drawn from the posteriors), each simulated from the same random numbers: the tree Edmonds picks
+drawn from the posteriors), each simulated on the same edge outcomes: the tree Edmonds picks
 on mean weights is not always the one with the least expected total once its edges may fail.
 
 - Success probability of an edge: Beta(s m + k, s (1 - m) + n - k) for k successes in n attempts,
@@ -115,22 +115,29 @@ class Model:
             return 1.0 if b <= 0 else 0.0
         return float(rng.beta(a, b))
 
-    def _pay(self, base: str, target: str, success: bool, rng: np.random.Generator, scratch: float) -> float:
+    def _pay(self, base: str, target: str, success: bool, pick: float, scratch: float) -> float:
+        """The steps an attempt of the edge pays: one of its recorded successes (or failures),
+        the one at `pick` in [0, 1); an edge with none borrows the store's ratios to scratch."""
         e = self.edges[(base, target)]
         own = e.costs if success else e.failures
         if own:
-            return float(rng.choice(own))
+            return float(own[int(pick * len(own))])
         pooled = self.success_ratios if success else self.failure_ratios
-        return float(rng.choice(pooled)) * scratch if pooled else scratch
+        return float(pooled[int(pick * len(pooled))]) * scratch if pooled else scratch
 
     def simulate(
         self, weights: pd.DataFrame, rule: str, draws: int, seed: int = 0, first: Curriculum | None = None
     ) -> Prediction:
         """The totals of `draws` simulated continual runs planned with `rule` on `weights`; with
-        `first`, each run follows that tree until its first failed attempt, then re-plans."""
-        rng = np.random.default_rng(seed)
-        totals = np.array([self._one(weights, rule, rng, seed, first) for _ in range(draws)], dtype=float)
-        return Prediction(totals)
+        `first`, each run follows that tree until its first failed attempt, then re-plans.
+
+        Run k has a generator of its own (spawned from `seed`) and draws every edge's outcome
+        (success probability, the uniform that decides it, which recorded cost it pays) up front,
+        before it plans: an edge is attempted at most once per run, so runs of different trees with
+        one seed meet the same outcomes, and their difference is the trees', not the draws'."""
+        streams = np.random.SeedSequence(seed).spawn(draws)
+        totals = [self._one(weights, rule, np.random.default_rng(s), seed, first) for s in streams]
+        return Prediction(np.array(totals, dtype=float))
 
     def candidates(self, weights: pd.DataFrame, draws: int, seed: int = 0) -> list[Curriculum]:
         """Trees worth simulating: Edmonds on `weights`, each of its neighbours without one of its
@@ -162,8 +169,8 @@ class Model:
     def cheapest(
         self, weights: pd.DataFrame, draws: int, seed: int = 0, tree_draws: int = 20
     ) -> list[tuple[Curriculum, Prediction]]:
-        """The candidate trees with their simulated totals (the same random numbers for each, so
-        their differences are not seed noise), cheapest mean first."""
+        """The candidate trees with their simulated totals (run k of every tree meets the same edge
+        outcomes, so their differences are not seed noise), cheapest mean first."""
         trees = self.candidates(weights, tree_draws, seed)
         ranked = [(tree, self.simulate(weights, "optimal", draws, seed, first=tree)) for tree in trees]
         return sorted(ranked, key=lambda tp: tp[1].mean)
@@ -172,6 +179,7 @@ class Model:
         self, weights: pd.DataFrame, rule: str, rng: np.random.Generator, seed: int, first: Curriculum | None = None
     ) -> float:
         p = {edge: self._p(e, rng) for edge, e in self.edges.items()}
+        luck = {edge: (rng.random(), rng.random()) for edge in self.edges}  # decides success, picks a cost
         scratch = {t: float(rng.choice(v)) if v else float(weights.at[SCRATCH, t]) for t, v in self.scratch.items()}
         learned: dict[str, str] = {}
         removed: set[tuple[str, str]] = set()
@@ -188,8 +196,9 @@ class Model:
                 total += scratch[task]
                 learned[task] = SCRATCH
                 continue
-            success = bool(rng.random() < p[(base, task)])
-            total += self._pay(base, task, success, rng, scratch[task])
+            chance, pick = luck[(base, task)]
+            success = bool(chance < p[(base, task)])
+            total += self._pay(base, task, success, pick, scratch[task])
             if success:
                 learned[task] = base
             else:

@@ -48,7 +48,8 @@ class Halving:
     on, the arms still running are ranked by `signal` (the arm's learning curve up to then, higher
     is better: e.g. its success rate, then its return) and only the better half goes on; the last
     arm left runs to its own end (unless it falls behind `scratch`). An arm that ends (rejected,
-    capped) before a rung drops out."""
+    capped) before a rung drops out. Once an arm reaches the threshold the race ends as without
+    halving (the others stop at the margin), with no further rungs. Ties keep the arms' order."""
 
     signal: Signal
     first: int
@@ -56,6 +57,10 @@ class Halving:
     # the signal learning from scratch gives at that many env steps on the arm's target: an arm
     # below it at a rung stops too (the scratch arm of the race, which the plan always has)
     scratch: Callable[[str, int], tuple[float, ...]] | None = None
+
+    def __post_init__(self) -> None:
+        if self.first <= 0 or self.factor <= 1:
+            raise ValueError(f"halving needs first > 0 and factor > 1 (got first={self.first}, factor={self.factor})")
 
 
 def race_steps(arms: Sequence[RunRecord], margin: float, halving: Halving | None = None) -> list[int]:
@@ -77,10 +82,11 @@ def race_steps(arms: Sequence[RunRecord], margin: float, halving: Halving | None
         running = [i for i in alive if ends[i] > at]
         if halving is None or not running or (len(running) == 1 and halving.scratch is None):
             return given
-        ranked = sorted(running, key=lambda i: halving.signal(arms[i], int(at)), reverse=True)
+        now = {i: halving.signal(arms[i], int(at)) for i in running}
+        ranked = sorted(running, key=lambda i: now[i], reverse=True)
         alive = ranked[: math.ceil(len(ranked) / 2)]
         if halving.scratch is not None:
-            alive = [i for i in alive if halving.signal(arms[i], int(at)) >= halving.scratch(arms[i].task, int(at))]
+            alive = [i for i in alive if now[i] >= halving.scratch(arms[i].task, int(at))]
         for i in set(running) - set(alive):
             given[i] = int(at)
         if not alive:
