@@ -49,6 +49,12 @@ def test_halving_stops_the_worse_half_at_each_rung_and_the_arms_behind_scratch()
     assert race_steps([arms[3]], 0.0, Halving(signal, 20_000)) == [150_000]  # no scratch arm: its own end
     with pytest.raises(ValueError, match="first > 0 and factor > 1"):
         Halving(signal, 0)
+    # an arm that ends before a rung (b, rejected at 15k) drops out with its own steps; at 20k the
+    # better two of a, e, c go on; by the next rung (200k) a has reached the threshold at 90k, and
+    # with a margin of 0.5 the arm still running (e) goes on to 135k
+    early = [run("a", "d", 90_000, 90_000), run("b", "d", None, 15_000)]
+    early += [run("e", "d", None, 150_000), run("c", "d", None, 200_000)]
+    assert race_steps(early, 0.5, Halving(signal, 20_000, factor=10)) == [90_000, 15_000, 135_000, 20_000]
 
 
 def _matrix(seeds: int = 1) -> list[RunRecord]:
