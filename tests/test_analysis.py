@@ -430,6 +430,9 @@ def test_the_bootstraps_are_rliables_drawn_at_once():
     assert metrics.interval(a, "iqm", reps) == iqm
     ratio = _rliable_interval((col(a), col(b)), lambda s, t: np.array([s.mean() / t.mean()]), reps)
     assert metrics.ratio_of_means(a, b, reps)[1:] == pytest.approx(ratio, rel=1e-12)
+    one = np.array([120.0])  # a one-run sample beside a larger one: its draws are all index 0
+    ratio_one = _rliable_interval((col(one), col(b)), lambda s, t: np.array([s.mean() / t.mean()]), reps)
+    assert metrics.ratio_of_means(one, b, reps)[1:] == pytest.approx(ratio_one, rel=1e-12)
     poi = _rliable_interval((col(b), col(a)), lambda s, t: np.array([rm.probability_of_improvement(s, t)]), reps)
     assert metrics.probability_fewer(a, b, reps)[1:] == poi
     assert metrics.probability_fewer(a, b)[0] == rm.probability_of_improvement(col(b), col(a))
