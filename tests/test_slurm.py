@@ -65,7 +65,8 @@ def _start_now(job: str, wait: float = 60) -> None:
     pending within `wait` seconds)."""
     for _ in range(int(wait * 2)):
         if "JobState=PENDING" in _scontrol("show", "job", job):
-            _scontrol("update", f"jobid={job}", "StartTime=now")
+            # not checked: the job may start (or end) between the two calls, and then needs no release
+            subprocess.run(["scontrol", "update", f"jobid={job}", "StartTime=now"], capture_output=True)
             return
         time.sleep(0.5)
 
