@@ -29,7 +29,7 @@ from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.curriculum import Curriculum, plan  # noqa: E402
 from skill_builder.plan.race import Halving, Signal, full_spent, rank_correlation, run_race  # noqa: E402
-from skill_builder.store.layout import run_dir  # noqa: E402
+from skill_builder.store.layout import run_dir, scratch_dirs, seed_of  # noqa: E402
 from skill_builder.store.records import RunRecord, load_records, read_curve  # noqa: E402
 
 STORES = [
@@ -73,13 +73,8 @@ def curve_signal(store: Path) -> tuple[Signal, object]:
     def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
         return at((record.base, record.task, record.seed), steps)
 
-    seeds: dict[str, list[int]] = {}
-    for folder in sorted((store / "runs").glob(f"{SCRATCH}__*/seed*")):
-        if (folder / "record.json").exists() and folder.name[4:].isdigit():
-            seeds.setdefault(folder.parent.name.split("__", 1)[1], []).append(int(folder.name[4:]))
-
     def scratch(task: str, steps: int) -> tuple[float, ...]:
-        points = [at((SCRATCH, task, k), steps) for k in seeds.get(task, [])]
+        points = [at((SCRATCH, task, seed_of(d)), steps) for d in scratch_dirs(store, task)]
         return tuple(sum(p[i] for p in points) / len(points) for i in range(2)) if points else (-math.inf,) * 2
 
     return signal, scratch
