@@ -1,112 +1,196 @@
-"""Replay rejection-rule settings on the transfer curves a store already holds.
+"""Replay the rejection rules on every committed transfer curve and price what each decides.
 
-For every recorded transfer that was rejected (matrix runs and continual attempts), replay each
-(margin, patience) setting on its curve against the target's from-scratch reference (the mean
-over the store's scratch seeds) and count which rejections remain. A recorded curve ends where
-the old rule stopped it, so a rejection that does not remain means "not rejected by then" (the
-run would have gone on), and settings with patience > 1 cannot be judged on such curves: use
-curves recorded without rejection (experiments/transfer_fidelity.py records them) for that.
-A collapse (first full success window below a random policy's return) must stay rejected.
+Each recorded transfer (matrix runs and continual attempts, duplicates of one run counted once)
+is replayed under no rejection, the paper's rule (`transfer.rejection_rule=paper`, today's margin
+and patience) and the expected-cost rule (`expected`), against its target's scratch seeds in the
+same store. A transfer given up at step r costs r plus the target's scratch cost (the fallback);
+one carried on costs its steps to the threshold, or, when it never got there (capped or out of
+budget), the steps it spent plus the fallback. A *good transfer lost* is one the rule gives up
+although it went on to reach the threshold.
 
-    python experiments/replay_rejection.py [--store results/study_small]
+Curves are only whole where no rule stopped them: runs recorded with `transfer.rejection=false`
+(the no-rejection ablation, transfer_fidelity's variants) are an unbiased sample; the runs the
+paper's rule let through in the other stores are survivors of it (reported apart); the runs it
+rejected end there, so on them only "the expected rule also gives up by then" can be told.
+
+    python experiments/replay_rejection.py [--patience 1 2 3] [--out results/rejection_replay.md]
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
+from skill_builder.analysis.metrics import paired_interval
+from skill_builder.config import TransferConfig
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.rl.evaluation import random_policy_return
-from skill_builder.rl.rejection import Reference, RejectionRule, replay
-from skill_builder.store.records import read_curve, read_record
+from skill_builder.learn.jobs import scratch_curve, scratch_seeds
+from skill_builder.rl.rejection import ExpectedCostRule, RejectionRule, replay
+from skill_builder.store.layout import continual_dirs, run_dirs
+from skill_builder.store.records import RunRecord, read_curve, read_record
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
 
 
-def transfers(store: Path) -> list[tuple[str, Path]]:
-    """(where, run folder) of every transfer record: the matrix's and the continual attempts'."""
-    out = [("matrix", p.parent) for p in sorted(store.glob("runs/*/seed*/record.json")) if p.parent.name[4:].isdigit()]
-    out += [(p.parts[-5], p.parent) for p in sorted(store.glob("continual/*/seed*/attempts/*/record.json"))]
-    return [
-        (where, d) for where, d in out if read_record(d).base != SCRATCH and read_record(d).base != read_record(d).task
+@dataclass
+class Transfer:
+    store: Path
+    record: RunRecord
+    curve: pd.DataFrame
+
+    @property
+    def whole(self) -> bool:
+        """Its curve was not cut short by a rejection."""
+        return self.record.outcome != "rejected"
+
+    @property
+    def sample(self) -> str:
+        if not self.whole:
+            return "rejected by the paper rule (cut short)"
+        if not self.record.config.get("transfer", {}).get("rejection", True):
+            return "recorded without rejection"
+        return "let through by the paper rule"
+
+
+def stores() -> list[Path]:
+    """Every committed store with transfer records (a folder holding runs/)."""
+    found = {p.parents[3] for p in RESULTS.glob("**/runs/*/seed*/record.json") if "calibration" not in p.parts}
+    return sorted(s for s in found if any(run_dirs(s, "*", "*")))
+
+
+def transfers(store: Path) -> list[Transfer]:
+    """The store's transfer records: matrix runs and continual attempts."""
+    folders = [d for d in run_dirs(store) if not d.parent.name.startswith(f"{SCRATCH}__")]
+    for run in continual_dirs(store, filename="attempts"):
+        folders += [d for d in sorted((run / "attempts").glob("*")) if (d / "record.json").exists()]
+    out = []
+    for d in folders:
+        r = read_record(d)
+        if r.base not in (SCRATCH, r.task) and r.outcome != "paused":
+            out.append(Transfer(store, r, read_curve(d)))
+    return out
+
+
+def unique(runs: list[Transfer]) -> list[Transfer]:
+    """One of each run (a continual attempt that replays a matrix run has its very curve)."""
+    seen, out = set(), []
+    for t in runs:
+        r = t.record
+        key = (str(t.store), r.base, r.task, r.seed, r.base_seed, r.config_hash)
+        if key not in seen:
+            seen.add(key)
+            out.append(t)
+    return out
+
+
+def decide(t: Transfer, rule: str, patience: int, cache: dict) -> int | None:
+    """The step at which `rule` gives `t` up before it reached the threshold (None: it does not)."""
+    r, budget = t.record, t.record.config["budget"]
+    key = (str(t.store), r.task, r.threshold)
+    if key not in cache:
+        cache[key] = (scratch_curve(t.store, r.task), scratch_seeds(t.store, r.task, r.threshold))
+    reference, seeds = cache[key]
+    offset, window = int(budget["rejection_offset"]), int(budget["success_window"])
+    if rule == "paper":
+        defaults = TransferConfig()
+        checker = RejectionRule(reference, offset, window, defaults.rejection_margin, patience)
+    else:
+        checker = ExpectedCostRule(seeds, offset, window, patience)
+    end = r.cost if r.cost is not None else r.env_steps
+    return replay(checker, t.curve[t.curve["env_steps"] <= end]).rejected_at
+
+
+def priced(t: Transfer, stop: int | None, fallback: float) -> tuple[float, bool]:
+    """(env steps paid, a good transfer lost) when the transfer is given up at `stop`."""
+    r = t.record
+    if stop is not None:
+        return stop + fallback, r.cost is not None
+    return (float(r.cost), False) if r.cost is not None else (r.env_steps + fallback, False)
+
+
+def evaluate(runs: list[Transfer], patience: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per transfer, each rule's decision and price; per sample and rule, the totals."""
+    cache: dict = {}
+    rows = []
+    for t in runs:
+        r = t.record
+        fallback = float(scratch_seeds(t.store, r.task, r.threshold).cost)
+        row = {"store": str(t.store.relative_to(ROOT)), "pair": r.pair, "seed": r.seed, "sample": t.sample}
+        row.update(outcome=r.outcome, cost=r.cost, end=r.env_steps, fallback=fallback)
+        row["none"] = priced(t, None, fallback)[0] if t.whole else float("nan")
+        for rule in ("paper", "expected"):
+            for k in patience:
+                stop = decide(t, rule, k, cache)
+                paid, lost = priced(t, stop, fallback) if t.whole else (float("nan"), False)
+                name = f"{rule} p{k}"
+                row.update({f"{name} stop": stop, f"{name} paid": paid, f"{name} lost": lost})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    summary = []
+    for sample, part in table.groupby("sample"):
+        for rule in ("none", *[f"{x} p{k}" for x in ("paper", "expected") for k in patience]):
+            line = {"sample": sample, "rule": rule, "transfers": len(part)}
+            if rule == "none":
+                line.update(rejected=0, good_lost=0, paid=part["none"].sum(), saved=0.0)
+            else:
+                line.update(
+                    rejected=int(part[f"{rule} stop"].notna().sum()),
+                    good_lost=int(part[f"{rule} lost"].sum()),
+                    paid=part[f"{rule} paid"].sum(),
+                    saved=part["none"].sum() - part[f"{rule} paid"].sum(),
+                )
+            summary.append(line)
+    return table, pd.DataFrame(summary)
+
+
+def markdown(summary: pd.DataFrame) -> str:
+    """The totals as a markdown table (env steps)."""
+    lines = [
+        "| curves | rule | transfers | given up | good lost | env steps paid | saved vs no rejection |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
+    for row in summary.itertuples(index=False):
+        whole = not row.sample.startswith("rejected")
+        paid = f"{row.paid:,.0f}" if whole else "-"
+        saved = f"{row.saved:+,.0f}" if whole else "-"
+        lost = row.good_lost if whole else "-"
+        lines.append(f"| {row.sample} | {row.rule} | {row.transfers} | {row.rejected} | {lost} | {paid} | {saved} |")
+    return "\n".join(lines)
+
+
+def head_to_head(table: pd.DataFrame, patience: int) -> str:
+    """The expected rule against the paper's on the unbiased curves: env steps it saves more,
+    with a 95% interval, the transfers resampled in pairs."""
+    part = table[table["sample"] == "recorded without rejection"]
+    a, b = part[f"paper p{patience} paid"], part[f"expected p{patience} paid"]
+    point, lo, hi = paired_interval(a.to_numpy(), b.to_numpy(), lambda u, v: (u - v).sum(axis=-1))
+    return (
+        f"On the {len(part)} curves recorded without rejection, the expected rule pays {point:+,.0f} env steps "
+        f"fewer than the paper rule (patience {patience}; 95% interval [{lo:+,.0f}, {hi:+,.0f}], transfers "
+        f"resampled in pairs), {point / part['none'].sum():.1%} of what no rejection pays."
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--store", type=Path, default=Path(__file__).resolve().parents[1] / "results" / "study_small")
-    parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.2, 0.3])
-    parser.add_argument("--patience", type=int, nargs="+", default=[1, 2, 3, 4])
+    parser.add_argument("--stores", type=Path, nargs="+", default=None, help="default: every committed store")
+    parser.add_argument("--patience", type=int, nargs="+", default=[TransferConfig().rejection_patience])
+    parser.add_argument("--out", type=Path, default=RESULTS / "rejection_replay.md")
     args = parser.parse_args()
-    store = args.store
-    runs = []
-    for where, d in transfers(store):
-        record = read_record(d)
-        if record.outcome != "rejected":
-            continue
-        runs.append((where, d, record, read_curve(d)))
-    tasks = sorted({r.task for _, _, r, _ in runs})
-    references = {
-        t: Reference.from_curves(
-            [read_curve(p.parent) for p in sorted(store.glob(f"runs/{SCRATCH}__{t}/seed*/record.json"))]
-        )
-        for t in tasks
-    }
-    randoms = {t: random_policy_return(t, episodes=8, seed=0) for t in tasks}
-    budget = runs[0][2].config.get("budget", {})
-    offset, window = int(budget.get("rejection_offset", 0)), int(budget.get("success_window", 40))
-    print(f"store {store}: {len(runs)} rejected transfers; offset {offset:,}, window {window}")
-    print("random-policy returns: " + ", ".join(f"{t} {v:.0f}" for t, v in randoms.items()))
-
-    rows = []
-    for where, d, record, curve in runs:
-        full = curve[curve["window_full"].astype(bool)]
-        first = float(full["mean_return"].iloc[0]) if not full.empty else float("nan")
-        end = curve.iloc[-1]
-        ratio = float(end["mean_return"]) / references[record.task].at(float(end["env_steps"]) - offset)[0]
-        rows.append(
-            {
-                "where": where,
-                "run": f"{d.parent.name}/{d.name}" if where == "matrix" else f"{d.parts[-3]}/{d.name}",
-                "pair": record.pair,
-                "rejected_at": record.rejected_at,
-                "return/reference": ratio,
-                "first_window_return": first,
-                "random_return": randoms[record.task],
-                "collapsed": bool(first < randoms[record.task]) if full.size else False,
-            }
-        )
-    table = pd.DataFrame(rows)
-    summary = []
-    for margin, patience in itertools.product(args.margins, args.patience):
-        remain = []
-        for _, _, record, curve in runs:
-            rule = RejectionRule(references[record.task], offset, window, margin, patience)
-            remain.append(replay(rule, curve).rejected_at is not None)
-        table[f"m{margin:g}_p{patience}"] = remain
-        t = table.assign(remain=remain)
-        row = {"margin": margin, "patience": patience, "all": f"{int(t['remain'].sum())}/{len(t)}"}
-        for where in sorted(set(t["where"])):
-            part = t[t["where"] == where]
-            row[where] = f"{int(part['remain'].sum())}/{len(part)}"
-        row["collapses"] = f"{int(t[t['collapsed']]['remain'].sum())}/{int(t['collapsed'].sum())}"
-        summary.append(row)
-    pd.set_option("display.width", 200)
-    print("\nrejections that remain under each setting:")
-    print(pd.DataFrame(summary).to_string(index=False))
-    print("\nper run (True = still rejected within its recorded curve):")
-    print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}" if v < 10 else f"{v:.0f}"))
-    print(
-        "\nat the old rejection, return/reference: "
-        + ", ".join(
-            f"{q:.0%} of runs >= {x}"
-            for x, q in (
-                (0.98, (table["return/reference"] >= 0.98).mean()),
-                (0.9, (table["return/reference"] >= 0.9).mean()),
-            )
-        )
+    runs = unique([t for s in (args.stores or stores()) for t in transfers(s)])
+    table, summary = evaluate(runs, args.patience)
+    text = markdown(summary) + "\n\n" + "\n".join(head_to_head(table, k) for k in args.patience)
+    print(text)
+    csv = args.out.with_suffix(".csv")
+    table.to_csv(csv, index=False)
+    args.out.write_text(
+        "# Rejection rules replayed on the committed transfer curves\n\n"
+        f"`python experiments/replay_rejection.py` ({len(runs)} transfers from {table['store'].nunique()} stores; "
+        f"per transfer in `{csv.name}`)\n\n{text}\n"
     )
 
 

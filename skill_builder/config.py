@@ -71,6 +71,8 @@ class PPOConfig:
 # PPO fields added after records were made: left out of the config hash at these values, so
 # every earlier record keeps its hash (see rl.training.config_hash).
 HASH_NEUTRAL_PPO: dict[str, Any] = {"log_std_min": None, "log_std_max": None, "obs_norm_epsilon": 1e-8}
+HASH_NEUTRAL_TRANSFER: dict[str, Any] = {"rejection_rule": "paper"}
+REJECTION_RULES = ("paper", "expected")
 
 
 @dataclass
@@ -106,7 +108,11 @@ class TransferConfig:
     obs_norm_update: str = "continue"
     obs_norm_restart_count: int = 4000  # with `restart`: the base statistics weigh as this many steps
     learning_rate: float | None = None  # a transfer's own PPO learning rate; null = ppo.learning_rate
-    # Rejection: below (1 - margin) x the scratch reference for `patience` consecutive checks.
+    # Which rule rejects (rl/rejection.py): paper (below (1 - margin) x the scratch reference,
+    # `offset` steps earlier) | expected (the expected remaining steps above the scratch cost);
+    # either for `patience` consecutive checks. `expected` is the default: on the committed curves
+    # recorded without rejection it paid fewer env steps (experiments/replay_rejection.py).
+    rejection_rule: str = "expected"
     rejection_margin: float = 0.05
     rejection_patience: int = 2
     allow_failed_base: bool = False  # clone a base skill that never reached the threshold

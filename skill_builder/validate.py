@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from skill_builder.config import MODES, OBS_NORM, OBS_NORM_UPDATE
+from skill_builder.config import MODES, OBS_NORM, OBS_NORM_UPDATE, REJECTION_RULES
 from skill_builder.env.tasks import MT10, check_base, check_task
 from skill_builder.errors import UserError
 from skill_builder.plan.costs import COST_MODELS
@@ -128,6 +128,10 @@ def _check_transfer(tr: Any) -> None:
     _require(
         tr.learning_rate is None or tr.learning_rate > 0,
         f"transfer.learning_rate={tr.learning_rate} must be null or positive",
+    )
+    _require(
+        tr.rejection_rule in REJECTION_RULES,
+        f"transfer.rejection_rule '{tr.rejection_rule}'; allowed: {', '.join(REJECTION_RULES)}",
     )
     _require(0 <= tr.rejection_margin < 1, f"transfer.rejection_margin={tr.rejection_margin} is outside [0, 1)")
     _require(tr.rejection_patience >= 1, f"transfer.rejection_patience={tr.rejection_patience} must be >= 1")

@@ -91,6 +91,7 @@ CASES = [
     ("negative-obs-norm-tol", [*TRANSFER, "transfer.obs_norm_tol=-1e-6"], "transfer.obs_norm_tol=-1e-06"),
     ("zero-restart-count", [*TRANSFER, "transfer.obs_norm_restart_count=0"], "transfer.obs_norm_restart_count=0"),
     ("negative-transfer-lr", [*TRANSFER, "transfer.learning_rate=-0.1"], "transfer.learning_rate=-0.1"),
+    ("unknown-rejection-rule", [*TRANSFER, "transfer.rejection_rule=late"], "transfer.rejection_rule 'late'"),
     ("margin-one", [*TRANSFER, "transfer.rejection_margin=1.0"], "transfer.rejection_margin=1.0"),
     ("patience-zero", [*TRANSFER, "transfer.rejection_patience=0"], "transfer.rejection_patience=0"),
     ("unknown-cap", [*TRANSFER, "transfer.cap=half"], "transfer.cap 'half'"),

@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from skill_builder.config import PPOConfig
 from skill_builder.env.meta_world import env_factories
 from skill_builder.rl.callbacks import RecordLearningCurve, RejectIfBehindScratch
-from skill_builder.rl.rejection import Reference, RejectionRule, replay
+from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRule, ScratchSeeds, replay
 from skill_builder.rl.training import build_model
 from skill_builder.rl.warmup import mc_returns, warm_up_value_function
 from skill_builder.store.files import file_sha256
@@ -113,9 +113,54 @@ def test_rejection_waits_for_full_windows() -> None:
     assert rule.check(10, 0.0, window_full=True) and rule.checks == 1
 
 
-def _curve(returns: list[float]) -> pd.DataFrame:
+def _curve(returns: list[float], every: int = 1) -> pd.DataFrame:
     n = len(returns)
-    return pd.DataFrame({"env_steps": range(1, n + 1), "mean_return": returns, "window_full": [True] * n})
+    steps = [every * (i + 1) for i in range(n)]
+    return pd.DataFrame({"env_steps": steps, "mean_return": returns, "window_full": [True] * n})
+
+
+def _linear_seeds() -> ScratchSeeds:
+    # two scratch seeds whose return climbs 1 per 1000 steps; they reach the threshold at 100k and 140k
+    steps = np.arange(0, 141_000, 1000)
+    curves = [pd.DataFrame({"env_steps": steps, "mean_return": steps / 1000.0}) for _ in range(2)]
+    return ScratchSeeds.from_curves(curves, [100_000, 140_000])
+
+
+def test_expected_rule_prices_the_remaining_steps_at_the_transfer_pace() -> None:
+    seeds = _linear_seeds()
+    assert seeds.cost == 120_000 and seeds.position(30).tolist() == [30_000, 30_000]
+    rule = ExpectedCostRule(seeds, offset=20_000, window=1, patience=1)
+    # jumped to return 40 and climbs at half the scratch pace: at 40k it moved 10 in 20k steps
+    for step in range(20_000, 40_001, 1000):
+        rule.check(step, 40 + (step - 20_000) / 2000, window_full=True)
+    # 50 on the scratch curves leaves (100k + 140k) / 2 - 50k = 70k at scratch pace, 140k at its own
+    assert rule.last["expected_remaining"] == pytest.approx(140_000) and rule.rejected_at == 40_000
+    # at the scratch pace from the same jumpstart it is carried on (70k < 120k)
+    rule = replay(ExpectedCostRule(seeds, offset=20_000, window=1, patience=1), _curve(list(range(40, 61)), 1000))
+    assert rule.rejected_at is None and rule.last["expected_remaining"] == pytest.approx(60_000)
+
+
+def test_expected_rule_gives_up_a_stalled_transfer_after_its_patience() -> None:
+    flat = _curve([40.0] * 30, every=1000)  # no progress at all
+    rule = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=3), flat)
+    # the first check is at 11k (the history covers 10k back from there); patience 3 rejects at 13k
+    assert rule.rejected_at == 13_000 and rule.checks == 3 and rule.last["expected_remaining"] is None
+    # past every scratch seed's threshold return, nothing is left to pay: carried on however slow
+    done = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=1), _curve([150.0] * 30, 1000))
+    assert done.rejected_at is None and done.last["expected_remaining"] == 0
+
+
+def test_expected_rule_resumes_from_its_checkpoint_state() -> None:
+    returns = [40 + i / 4 for i in range(60)]  # a quarter of the scratch pace: rejected at some point
+    whole = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2), _curve(returns, 1000))
+    assert whole.rejected_at is not None
+    # paused at 11k, one check below so far: the resumed rule still needs the history before it
+    first = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2), _curve(returns[:11], 1000))
+    assert first.rejected_at is None and first.below == 1
+    resumed = ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2)
+    resumed.restore(first.summary(), _curve(returns[:11], 1000).to_dict("records"))
+    rest = _curve(returns, 1000).iloc[11:]
+    assert replay(resumed, rest).rejected_at == whole.rejected_at and resumed.checks == whole.checks
 
 
 @pytest.fixture(scope="module")
@@ -173,6 +218,7 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
         *TINY,
         "seed=2",
         "transfer.base_seed=0",
+        "transfer.rejection_rule=paper",
         "transfer.rejection_patience=2",
         f"store={trained_store}",
     )
@@ -182,6 +228,34 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
     # after the 1000 warm-up steps, the window (4 episodes) is full at 3000; patience 2 rejects at 4000
     assert rejected.rejected_at == 4000 and rejected.rejection["checks"] == 2
     assert rejected.rejection["last_check"]["reference"] > 1e8  # the mean of the fake curve and seed 0
+
+
+def test_expected_rule_rejects_a_transfer_that_cannot_catch_up(trained_store, tmp_path) -> None:
+    # both scratch seeds of drawer-close jump to a return no transfer reaches: the transfer's
+    # place on their curves never moves, so no number of steps is expected to get it there
+    store = copy_store(trained_store, tmp_path / "store")
+    record = read_record(run_dir(store, "scratch", "drawer-close-v3", 0))
+    fake = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [100, 200], "mean_return": [1e9, 1e9]})
+    for seed in (0, 1):
+        record.seed = seed
+        write_record(run_dir(store, "scratch", "drawer-close-v3", seed), record, fake)
+    result = cli_in_process(
+        "mode=transfer",
+        "base=reach-v3",
+        "target=drawer-close-v3",
+        *TINY,
+        "seed=3",
+        "transfer.base_seed=0",
+        "transfer.rejection_rule=expected",
+        "transfer.rejection_patience=2",
+        f"store={store}",
+    )
+    assert result.returncode == 0, result.stderr
+    rejected = read_record(run_dir(store, "reach-v3", "drawer-close-v3", 3))
+    assert rejected.outcome == "rejected" and rejected.rejection["rule"] == "expected"
+    # the window is full at 3000; the first check needs the history 1000 steps back: 4000, then 5000
+    assert rejected.rejected_at == 5000 and rejected.rejection["checks"] == 2
+    assert rejected.rejection["last_check"]["expected_remaining"] is None  # no progress
 
 
 def test_missing_base_skill_names_the_command(store) -> None:

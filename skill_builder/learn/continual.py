@@ -137,7 +137,7 @@ def check_rejection_inputs(settings: Settings, tasks: list[str]) -> None:
     """The rejection rule needs each target's from-scratch curve: fail before training."""
     if not settings.transfer.rejection:
         return
-    missing = [t for t in tasks if scratch_curve(settings, t) is None]
+    missing = [t for t in tasks if scratch_curve(settings.store, t) is None]
     if missing:
         raise UserError(
             f"no from-scratch record in {settings.store} for {', '.join(missing)} (the rejection rule needs "

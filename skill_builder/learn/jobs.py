@@ -15,7 +15,7 @@ from skill_builder.config import BudgetConfig, EnvConfig, PPOConfig, TransferCon
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.learn.progress import Progress, measured_rate
-from skill_builder.rl.rejection import Reference
+from skill_builder.rl.rejection import Reference, ScratchSeeds
 from skill_builder.rl.training import RunSpec, config_hash, train_run
 from skill_builder.store.layout import move_aside, random_policy_path, run_dir, scratch_dirs
 from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record
@@ -101,10 +101,10 @@ def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunR
     return record
 
 
-def scratch_records(settings: Settings, task: str) -> list[tuple[Path, RunRecord]]:
+def scratch_records(store: Path, task: str) -> list[tuple[Path, RunRecord]]:
     """Every readable scratch record of `task` in the store (seed folders only)."""
     out = []
-    for folder in scratch_dirs(settings.store, task):
+    for folder in scratch_dirs(store, task):
         try:
             out.append((folder, read_record(folder)))
         except UserError as ex:
@@ -112,9 +112,19 @@ def scratch_records(settings: Settings, task: str) -> list[tuple[Path, RunRecord
     return out
 
 
-def scratch_curve(settings: Settings, task: str) -> Reference | None:
+def scratch_curve(store: Path, task: str) -> Reference | None:
     """The target's from-scratch reference curve: the mean over its scratch records."""
-    return Reference.from_curves([read_curve(d) for d, _ in scratch_records(settings, task)])
+    return Reference.from_curves([read_curve(d) for d, _ in scratch_records(store, task)])
+
+
+def scratch_seeds(store: Path, task: str, threshold: float) -> ScratchSeeds | None:
+    """The target's scratch seeds for the expected-cost rule: each one's curve and its cost at
+    `threshold` (censored at the steps it spent, as in the scratch cost's one definition)."""
+    from skill_builder.plan.costs import sample
+
+    runs = [(read_curve(d), sample(r, threshold)) for d, r in scratch_records(store, task)]
+    runs = [(c, s.steps) for c, s in runs if s is not None]
+    return ScratchSeeds.from_curves([c for c, _ in runs], [k for _, k in runs]) if runs else None
 
 
 def scratch_cost(settings: Settings, task: str, threshold: float | None = None) -> float | None:
@@ -122,7 +132,7 @@ def scratch_cost(settings: Settings, task: str, threshold: float | None = None) 
     (plan.costs.scratch_costs: the censored mean over its seeds); None without records."""
     from skill_builder.plan.costs import scratch_costs
 
-    records = [r for _, r in scratch_records(settings, task)]
+    records = [r for _, r in scratch_records(settings.store, task)]
     value = float(scratch_costs(records, [task], threshold)[task]) if records else math.nan
     return None if math.isnan(value) else value
 
@@ -228,10 +238,11 @@ def transfer_spec(
     """The one setup of a transfer of `skill` (recorded as base `base`) into `target`: the
     target's scratch reference for the rejection rule (an error without one), the random
     policy's return, the cap and the stop-cap; `extra` sets the other RunSpec fields."""
-    reference = None
+    reference = seeds = None
     if settings.transfer.rejection:
-        reference = scratch_curve(settings, target)
-        if reference is None:
+        reference = scratch_curve(settings.store, target)
+        seeds = scratch_seeds(settings.store, target, settings.budget.threshold)
+        if reference is None or seeds is None:
             raise UserError(
                 f"no from-scratch record for target '{target}' in {settings.store} (the rejection rule "
                 f"needs its curve); run: python -m skill_builder mode=train task={target} "
@@ -246,6 +257,7 @@ def transfer_spec(
         base_library=base_library,
         base_seed=int(skill.meta.get("seed", seed)),
         scratch_reference=reference,
+        scratch_seeds=seeds,
         random_return=random_return(settings, target),
         cap_steps=cap_steps(settings, target),
         stop_cap=stop_cap(settings, target),

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from skill_builder.rl.rejection import RejectionRule
+from skill_builder.rl.rejection import Rule
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +122,7 @@ class RejectIfBehindScratch(BaseCallback):
     """Stop a transfer when its rejection rule (see rejection.py) says so; checked each time
     episodes end, on the mean return over the success window."""
 
-    def __init__(self, curve: RecordLearningCurve, rule: RejectionRule):
+    def __init__(self, curve: RecordLearningCurve, rule: Rule):
         super().__init__()
         self.curve, self.rule = curve, rule
 
@@ -130,18 +130,25 @@ class RejectIfBehindScratch(BaseCallback):
         if not self.curve.new_row:
             return True
         if self.rule.check(int(self.num_timesteps), self.curve.mean_return, self.curve.window_full):
-            last = self.rule.last
             log.info(
-                "rejected at %d steps: mean return %.1f < (1 - %.2f) x scratch %.1f at %d, %d checks in a row",
+                "rejected at %d steps (%s rule, %d checks in a row): %s",
                 self.rule.rejected_at,
-                last["value"],
-                self.rule.margin,
-                last["reference"],
-                last["reference_step"],
+                self.rule.summary()["rule"],
                 self.rule.below,
+                _describe(self.rule.last),
             )
             return False
         return True
+
+
+def _describe(last: dict[str, Any]) -> str:
+    """The last check of a rejection rule as one phrase."""
+    if "reference" in last:
+        ref, at = last["reference"], last["reference_step"]
+        return f"mean return {last['value']:.1f} below the scratch reference {ref:.1f} at {at:,}"
+    expected = last["expected_remaining"]
+    more = "no progress" if expected is None else f"{expected:,.0f} more steps expected"
+    return f"mean return {last['value']:.1f}, {more} against {last['limit']:,.0f} from scratch"
 
 
 class StopAtCap(BaseCallback):

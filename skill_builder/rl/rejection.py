@@ -1,15 +1,26 @@
-"""The rejection rule: give up a transfer that falls behind learning the target from scratch.
+"""The rejection rules: give up a transfer that is not worth carrying on.
 
-A transfer at env step `t` is compared with the target's from-scratch reference curve (the
-mean over the store's scratch seeds) taken `offset` steps earlier. It is *below* when its
-mean return over its success window is under `(1 - margin)` x the reference; it is rejected
-after `patience` consecutive checks below. Nothing is checked before the transfer's own
-window is full and the reference at `t - offset` rests on at least a full window of
-episodes in every scratch seed. Plain data only: the SB3 callback is a thin adapter.
+`paper` (RejectionRule, the paper's): a transfer at env step `t` is compared with the target's
+from-scratch reference curve (the mean over the store's scratch seeds) taken `offset` steps
+earlier. It is *below* when its mean return over its success window is under `(1 - margin)` x
+the reference; it is rejected after `patience` consecutive checks below. Nothing is checked
+before the transfer's own window is full and the reference at `t - offset` rests on at least a
+full window of episodes in every scratch seed.
+
+`expected` (ExpectedCostRule): a transfer is given up when the steps it is still expected to
+need exceed what learning the target from scratch is expected to cost. Its mean return places
+it on each scratch seed's curve (the first step that seed's return got there); the scratch seeds
+still needed, from there, the rest of their cost. The transfer moves along those curves at its
+own pace, measured over the last `offset` steps, so the expected remaining steps are the
+scratch seeds' mean remaining steps scaled by how much slower (or faster) it moved. A cap on
+the transfer is left to the cap (bounding the expected steps by the steps left before it gave
+up more good transfers on the committed curves, experiments/replay_rejection.py). Both rules
+take `check` calls the same way; plain data only: the SB3 callback is a thin adapter.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,9 +95,14 @@ class RejectionRule:
             return True
         return False
 
+    def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+        """Continue from a checkpoint's `state` (this rule needs no curve `rows`)."""
+        self.checks, self.below = int(state["checks"]), int(state["below"])
+
     def summary(self) -> dict[str, Any]:
         """What goes into the run record."""
         return {
+            "rule": "paper",
             "margin": self.margin,
             "patience": self.patience,
             "offset": self.offset,
@@ -97,7 +113,113 @@ class RejectionRule:
         }
 
 
-def replay(rule: RejectionRule, curve: pd.DataFrame) -> RejectionRule:
+@dataclass
+class ScratchSeeds:
+    """The target's scratch seeds, for the expected-cost rule: each seed's curve (its return's
+    running maximum, so a return maps to the first step the seed got there) and its cost (the
+    steps to the threshold, or the steps it spent when it never got there: censored)."""
+
+    steps: list[np.ndarray]
+    best_return: list[np.ndarray]
+    costs: np.ndarray
+
+    @classmethod
+    def from_curves(cls, curves: list[pd.DataFrame], costs: list[float]) -> ScratchSeeds | None:
+        """From each seed's curve and cost (same order); None without a curve."""
+        pairs = [(c, float(k)) for c, k in zip(curves, costs, strict=True) if not c.empty]
+        if not pairs:
+            return None
+        steps = [c["env_steps"].to_numpy(dtype=float) for c, _ in pairs]
+        best = [np.maximum.accumulate(c["mean_return"].ffill().bfill().to_numpy(dtype=float)) for c, _ in pairs]
+        return cls(steps, best, np.array([k for _, k in pairs]))
+
+    @property
+    def cost(self) -> float:
+        """The expected cost of learning the target from scratch: the censored mean."""
+        return float(self.costs.mean())
+
+    def position(self, value: float) -> np.ndarray:
+        """Per seed, the first step its return reached `value` (its cost if it never did, or
+        if it got there only after its cost)."""
+        out = []
+        for steps, best, cost in zip(self.steps, self.best_return, self.costs, strict=True):
+            i = int(np.searchsorted(best, value, side="left"))
+            out.append(min(steps[i], cost) if i < len(steps) else cost)
+        return np.array(out)
+
+
+@dataclass
+class ExpectedCostRule:
+    """Reject once, for `patience` consecutive checks, the transfer's expected remaining steps
+    exceed the scratch cost."""
+
+    seeds: ScratchSeeds
+    offset: int  # the look-back over which the transfer's pace is measured
+    window: int
+    patience: int
+    checks: int = 0
+    below: int = 0
+    rejected_at: int | None = None
+    last: dict[str, Any] = field(default_factory=dict)
+    history: list[tuple[int, float]] = field(default_factory=list)
+
+    def expected_remaining(self, step: int, value: float) -> float | None:
+        """The steps the transfer is expected to still need at `step` with mean return `value`;
+        None before its history covers `offset` steps back."""
+        if not self.history or self.history[0][0] > step - self.offset:
+            return None
+        steps, values = np.array(self.history).T
+        then = float(np.interp(step - self.offset, steps, values))
+        now_pos, then_pos = self.seeds.position(value), self.seeds.position(then)
+        remaining = float(np.mean(self.seeds.costs - now_pos))
+        moved = float(np.mean(now_pos) - np.mean(then_pos))
+        if remaining <= 0:
+            return 0.0
+        return math.inf if moved <= 0 else remaining * self.offset / moved
+
+    def check(self, step: int, value: float, window_full: bool) -> bool:
+        """True when the transfer is rejected at this check."""
+        if self.rejected_at is not None:
+            return True
+        if not window_full:
+            return False
+        expected = self.expected_remaining(step, value)
+        self.history.append((int(step), float(value)))
+        if expected is None:
+            return False
+        limit = self.seeds.cost
+        self.checks += 1
+        self.below = self.below + 1 if expected > limit else 0
+        finite = expected if math.isfinite(expected) else None  # None: no progress
+        self.last = {"step": int(step), "value": float(value), "expected_remaining": finite, "limit": limit}
+        if self.below >= self.patience:
+            self.rejected_at = int(step)
+            return True
+        return False
+
+    def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+        """Continue from a checkpoint's `state`, the history rebuilt from the curve's `rows`."""
+        self.checks, self.below = int(state["checks"]), int(state["below"])
+        self.history = [(int(r["env_steps"]), float(r["mean_return"])) for r in rows if r["window_full"]]
+
+    def summary(self) -> dict[str, Any]:
+        """What goes into the run record."""
+        return {
+            "rule": "expected",
+            "patience": self.patience,
+            "offset": self.offset,
+            "scratch_cost": self.seeds.cost,
+            "checks": self.checks,
+            "below": self.below,
+            "rejected_at": self.rejected_at,
+            "last_check": dict(self.last),
+        }
+
+
+Rule = RejectionRule | ExpectedCostRule
+
+
+def replay(rule: Rule, curve: pd.DataFrame) -> Rule:
     """Run `rule` over a recorded transfer curve (its rows as the checks); for choosing settings
     on committed records without training."""
     for row in curve.itertuples(index=False):

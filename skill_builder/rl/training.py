@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from skill_builder.config import HASH_NEUTRAL_PPO, BudgetConfig, EnvConfig, PPOConfig, TransferConfig
+from skill_builder.config import (
+    HASH_NEUTRAL_PPO,
+    HASH_NEUTRAL_TRANSFER,
+    BudgetConfig,
+    EnvConfig,
+    PPOConfig,
+    TransferConfig,
+)
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.rl.callbacks import (
     ClampLogStd,
@@ -32,7 +39,7 @@ from skill_builder.rl.callbacks import (
     StopAtCap,
     StopTrainingOnSuccessRate,
 )
-from skill_builder.rl.rejection import Reference, RejectionRule
+from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRule, Rule, ScratchSeeds
 from skill_builder.rl.skill_models import clone_into
 from skill_builder.store.files import write_atomic
 from skill_builder.store.layout import run_lock
@@ -59,6 +66,7 @@ class RunSpec:
     env: EnvConfig = field(default_factory=EnvConfig)
     base_seed: int | None = None  # the seed of the base skill (transfers)
     scratch_reference: Reference | None = None  # the target's from-scratch curve, for rejection
+    scratch_seeds: ScratchSeeds | None = None  # its seeds' curves and costs, for the expected-cost rule
     random_return: float | None = None  # a uniformly random policy's mean return on the task
     cap_steps: int | None = None  # stop a transfer here unless it reached the threshold (`capped`)
     stop_cap: int | None = None  # past the threshold, stop here unless it reached budget.stop_at
@@ -76,9 +84,19 @@ def config_hash(ppo: PPOConfig, budget: BudgetConfig, env: EnvConfig, transfer: 
     threshold's first step and skill snapshot are kept, so a run that went on serves both.
     """
     budget_part = {k: v for k, v in asdict(budget).items() if k != "stop_at"}
-    ppo_part = {k: v for k, v in asdict(ppo).items() if not (k in HASH_NEUTRAL_PPO and v == HASH_NEUTRAL_PPO[k])}
-    parts = [ppo_part, budget_part, asdict(env)] + ([asdict(transfer)] if transfer else [])
+    ppo_part = _without_neutral(asdict(ppo), HASH_NEUTRAL_PPO)
+    parts = [ppo_part, budget_part, asdict(env)]
+    if transfer is not None:
+        transfer_part = _without_neutral(asdict(transfer), HASH_NEUTRAL_TRANSFER)
+        if not transfer.rejection:
+            transfer_part.pop("rejection_rule", None)  # which rule would have rejected changes nothing
+        parts.append(transfer_part)
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _without_neutral(fields: dict[str, Any], neutral: dict[str, Any]) -> dict[str, Any]:
+    """The fields, less those added after records were made and left at their neutral value."""
+    return {k: v for k, v in fields.items() if not (k in neutral and v == neutral[k])}
 
 
 def ppo_kwargs(ppo: PPOConfig, seed: int) -> dict[str, Any]:
@@ -443,17 +461,10 @@ def _callbacks(
 
         callbacks.append(SaveSnapshots(curve, snapshot, skip=set(snapshots)))
     reject = None
-    if spec.base != SCRATCH and spec.transfer.rejection and spec.scratch_reference is not None:
-        rule = RejectionRule(
-            spec.scratch_reference,
-            budget.rejection_offset,
-            budget.success_window,
-            spec.transfer.rejection_margin,
-            spec.transfer.rejection_patience,
-        )
+    rule = _rejection_rule(spec)
+    if rule is not None:
         if start.checkpoint is not None and start.checkpoint.get("rejection"):
-            rule.checks = int(start.checkpoint["rejection"]["checks"])
-            rule.below = int(start.checkpoint["rejection"]["below"])
+            rule.restore(start.checkpoint["rejection"], curve.rows)
         reject = RejectIfBehindScratch(curve, rule)
         callbacks.append(reject)
     if spec.ppo.log_std_min is not None or spec.ppo.log_std_max is not None:
@@ -466,6 +477,24 @@ def _callbacks(
         callbacks.append(LogToTracker(curve, tracker))
         callbacks.append(LogPPODiagnostics(tracker))
     return callbacks, reject
+
+
+def _rejection_rule(spec: RunSpec) -> Rule | None:
+    """The transfer's rejection rule (`transfer.rejection_rule`); None for a scratch run, with
+    rejection off, or without the target's scratch records."""
+    tr, budget = spec.transfer, spec.budget
+    if spec.base == SCRATCH or not tr.rejection:
+        return None
+    if tr.rejection_rule == "expected":
+        if spec.scratch_seeds is None:
+            return None
+        return ExpectedCostRule(
+            spec.scratch_seeds, budget.rejection_offset, budget.success_window, tr.rejection_patience
+        )
+    if spec.scratch_reference is None:
+        return None
+    offset, window = budget.rejection_offset, budget.success_window
+    return RejectionRule(spec.scratch_reference, offset, window, tr.rejection_margin, tr.rejection_patience)
 
 
 def _record(

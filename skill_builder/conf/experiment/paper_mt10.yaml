@@ -11,6 +11,7 @@ matrix_seeds: [0, 1, 2]
 transfer:
   cap: scratch  # an edge dearer than learning the target from scratch stops there
   cap_factor: 1.0
+  rejection_rule: paper  # the paper's rule; `expected` (the default) is cheaper on the replayed curves
 logger:
   group: paper_mt10
 evaluation:

@@ -13,6 +13,7 @@ matrix_seeds: [0, 1, 2]
 transfer:
   cap: scratch
   cap_factor: 1.0
+  rejection_rule: paper  # the rule its records were made with (the default is now `expected`)
 logger:
   group: study_v2
 evaluation:
