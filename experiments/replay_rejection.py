@@ -135,13 +135,16 @@ def evaluate(runs: list[Transfer], patience: list[int]) -> tuple[pd.DataFrame, p
         for rule in ("none", *[f"{x} p{k}" for x in ("paper", "expected") for k in patience]):
             line = {"sample": sample, "rule": rule, "transfers": len(part)}
             if rule == "none":
-                line.update(rejected=0, good_lost=0, paid=part["none"].sum(), saved=0.0)
+                line.update(rejected=0, good_lost=0, paid=part["none"].sum(), saved=0.0, median_stop=float("nan"))
             else:
                 line.update(
                     rejected=int(part[f"{rule} stop"].notna().sum()),
                     good_lost=int(part[f"{rule} lost"].sum()),
                     paid=part[f"{rule} paid"].sum(),
                     saved=part["none"].sum() - part[f"{rule} paid"].sum(),
+                    median_stop=part[f"{rule} stop"].dropna().median()
+                    if part[f"{rule} stop"].notna().any()
+                    else float("nan"),
                 )
             summary.append(line)
     return table, pd.DataFrame(summary)
@@ -150,15 +153,18 @@ def evaluate(runs: list[Transfer], patience: list[int]) -> tuple[pd.DataFrame, p
 def markdown(summary: pd.DataFrame) -> str:
     """The totals as a markdown table (env steps)."""
     lines = [
-        "| curves | rule | transfers | given up | good lost | env steps paid | saved vs no rejection |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| curves | rule | transfers | given up | median step given up | good lost | env steps paid "
+        "| saved vs no rejection |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for row in summary.itertuples(index=False):
         whole = not row.sample.startswith("rejected")
         paid = f"{row.paid:,.0f}" if whole else "-"
         saved = f"{row.saved:+,.0f}" if whole else "-"
         lost = row.good_lost if whole else "-"
-        lines.append(f"| {row.sample} | {row.rule} | {row.transfers} | {row.rejected} | {lost} | {paid} | {saved} |")
+        stop = "-" if pd.isna(row.median_stop) else f"{row.median_stop:,.0f}"
+        cells = [row.sample, row.rule, row.transfers, row.rejected, stop, lost, paid, saved]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
 
 
@@ -168,11 +174,29 @@ def head_to_head(table: pd.DataFrame, patience: int) -> str:
     part = table[table["sample"] == "recorded without rejection"]
     a, b = part[f"paper p{patience} paid"], part[f"expected p{patience} paid"]
     point, lo, hi = paired_interval(a.to_numpy(), b.to_numpy(), lambda u, v: (u - v).sum(axis=-1))
+    verb = f"{point:,.0f} env steps fewer" if point >= 0 else f"{-point:,.0f} env steps more"
     return (
-        f"On the {len(part)} curves recorded without rejection, the expected rule pays {point:+,.0f} env steps "
-        f"fewer than the paper rule (patience {patience}; 95% interval [{lo:+,.0f}, {hi:+,.0f}], transfers "
-        f"resampled in pairs), {point / part['none'].sum():.1%} of what no rejection pays."
+        f"- patience {patience}: on the {len(part)} curves recorded without rejection the expected rule pays "
+        f"{verb} than the paper rule ({point / part['none'].sum():.1%} of what no rejection pays; paper minus "
+        f"expected, 95% interval [{lo:,.0f}, {hi:,.0f}], transfers resampled in pairs)"
     )
+
+
+def by_store(table: pd.DataFrame, patience: int) -> str:
+    """Per store, the unbiased curves' totals under each rule (markdown)."""
+    part = table[table["sample"] == "recorded without rejection"]
+    lines = [
+        f"| store (recorded without rejection) | transfers | no rejection | paper p{patience} (good lost) "
+        f"| expected p{patience} (good lost) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for store, rows in part.groupby("store"):
+        cells = [
+            f"{rows[f'{r} p{patience} paid'].sum():,.0f} ({int(rows[f'{r} p{patience} lost'].sum())})"
+            for r in ("paper", "expected")
+        ]
+        lines.append(f"| {store} | {len(rows)} | {rows['none'].sum():,.0f} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -183,7 +207,9 @@ def main() -> None:
     args = parser.parse_args()
     runs = unique([t for s in (args.stores or stores()) for t in transfers(s)])
     table, summary = evaluate(runs, args.patience)
-    text = markdown(summary) + "\n\n" + "\n".join(head_to_head(table, k) for k in args.patience)
+    text = "\n\n".join(
+        [markdown(summary), "\n".join(head_to_head(table, k) for k in args.patience), by_store(table, args.patience[0])]
+    )
     print(text)
     csv = args.out.with_suffix(".csv")
     table.to_csv(csv, index=False)
