@@ -8,7 +8,9 @@
 # Stages: scratch (10 seeds, on to 0.95), matrix (every ordered pair, base seeds 0-2, capped at
 # the target's scratch cost), continual (optimal, pessimal, random, scratch; 10 seeds), ablations
 # (no warm-up, the base's critic, the copied normaliser: every pair, base seed 0; no rejection:
-# optimal, 10 seeds), report; `skills` prints the skill folders later stages need (the scratch
+# optimal, 10 seeds), out_of_sample (optimal on 10 seeds none of whose runs are in the records
+# the plan and its prediction are made from: NEW_SEEDS, default 100-109, one job at a time, in
+# a store of their own that sees every main run), report; `skills` prints the skill folders later stages need (the scratch
 # runs' 0.9 snapshots: every transfer and continual run starts from one) for committing them,
 # which .gitignore leaves out:  git add results/study_v2 && git add -f $(bash experiments/study_v2.sh skills)
 set -euo pipefail
@@ -26,16 +28,18 @@ main() {
   [ "$STAGES" = skills ] || echo "store: $STORE; stages: $STAGES"
 
   # An ablation store sees the main store's scratch runs and skills (its transfers differ only in
-  # the transfer settings, which are in their config hash).
-  ablation_store() {
-    local dir="$STORE/ablations/$1"
+  # the transfer settings, which are in their config hash); the out-of-sample store sees every run.
+  side_store() {
+    local dir="$STORE/$1" up=${1//[^\/]/}
+    up=$(printf '../%.0s' $(seq 0 ${#up}))
     mkdir -p "$dir/runs"
-    [ -e "$dir/skills" ] || ln -s ../../skills "$dir/skills"
-    for run in "$STORE"/runs/scratch__*; do
-      [ -e "$dir/runs/$(basename "$run")" ] || ln -s "../../../runs/$(basename "$run")" "$dir/runs/$(basename "$run")"
+    [ -e "$dir/skills" ] || ln -s "${up}skills" "$dir/skills"
+    for run in "$STORE"/runs/${2:-scratch__*}; do
+      [ -e "$dir/runs/$(basename "$run")" ] || ln -s "../${up}runs/$(basename "$run")" "$dir/runs/$(basename "$run")"
     done
     echo "$dir"
   }
+  ablation_store() { side_store "ablations/$1"; }
 
   for stage in $STAGES; do
     [ "$stage" = skills ] || echo "== $stage"
@@ -70,10 +74,14 @@ PY
         # every seed of the main optimal runs: only a seed whose run rejected a transfer can differ
         $PY -m skill_builder -m $EXP mode=continual curriculum=optimal seed=$SEEDS jobs=1 "store=$dir" \
           transfer.rejection=false "matrix=$STORE/matrix/expected.csv" $LAUNCH ;;
+      out_of_sample)
+        dir=$(side_store out_of_sample "*")
+        $PY -m skill_builder -m $EXP mode=continual curriculum=optimal seed=${NEW_SEEDS:-100,101,102,103,104,105,106,107,108,109} \
+          jobs=1 "store=$dir" "matrix=$STORE/matrix/expected.csv" hydra/launcher=local hydra.launcher.n_jobs=1 ;;
       report)
         $PY -m skill_builder $EXP mode=report ;;
       *)
-        echo "unknown stage '$stage'; allowed: scratch, matrix, continual, ablations, report, skills" >&2; exit 2 ;;
+        echo "unknown stage '$stage'; allowed: scratch, matrix, continual, ablations, out_of_sample, report, skills" >&2; exit 2 ;;
     esac
   done
 }
