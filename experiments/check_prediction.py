@@ -1,13 +1,21 @@
 """How well the predictive distribution (skill_builder/plan/predict.py) covers a store's continual runs.
 
-    python experiments/check_prediction.py [--store results/study_v2] [--experiment study_v2] [--rule optimal]
+    python experiments/check_prediction.py [--store results/study_v2] [--runs STORE ...] [--rule optimal]
         [--in-sample 0 1 2] [--draws 2000] [--prior-strength 2]
 
-Simulates the rule's continual runs on the store's records and reports, for the seeds whose
-transfers replay the matrix's own runs (`--in-sample`: the matrix's base seeds) and for the
-others apart, how many totals fall in the 90% and 50% predictive intervals and the mean of
-actual / predicted mean. The scratch runs of every seed are in the records the prediction is
-made from, so even the "new" seeds are new only in their transfers.
+Simulates the rule's continual runs on the records of `--store` and reports, for three kinds of
+seed apart, how many totals fall in the 90% and 50% predictive intervals and the mean of
+actual / predicted mean:
+
+- in-sample: the seeds whose transfers replay the matrix's own runs (`--in-sample`, the
+  matrix's base seeds); their scratch runs are in the records too;
+- new transfers: the other seeds with a scratch run in the records (their transfers are new,
+  their scratch runs are among those the prediction is made from);
+- new: seeds none of whose runs is in the records (every transfer and scratch run new). For
+  them the mean total is also checked against the predictive interval of a mean of that many
+  runs (Model.simulate_mean: the runs of one study share the edges' success probabilities).
+
+The continual runs are read from `--runs` (default: the store and its out_of_sample store).
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
+from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.predict import Model  # noqa: E402
 from skill_builder.store.layout import load_summaries  # noqa: E402
@@ -31,6 +40,7 @@ from skill_builder.store.records import load_records  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--store", type=Path, default=PROJECT_ROOT / "results" / "study_v2")
+    parser.add_argument("--runs", type=Path, nargs="*", default=None, help="stores holding the continual runs")
     parser.add_argument("--rule", default="optimal")
     parser.add_argument("--in-sample", type=int, nargs="*", default=[0, 1, 2])
     parser.add_argument("--draws", type=int, default=2000)
@@ -47,21 +57,36 @@ def main() -> None:
         f"{p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}] ({args.draws} draws, prior strength "
         f"{args.prior_strength:g})"
     )
+    runs = args.runs if args.runs is not None else [args.store, args.store / "out_of_sample"]
+    summaries = [s for store in runs if store.exists() for s in load_summaries(store, args.rule)]
     totals = {s["seed"]: s["totals"]["env_steps"] for s in summaries}
+    unfinished = sorted(s["seed"] for s in summaries if s["totals"].get("all_reached") is False)
+    scratch_seeds = {r.seed for r in records if r.base == SCRATCH}
     groups = {
         "in-sample": [s for s in totals if s in args.in_sample],
-        "new": [s for s in totals if s not in args.in_sample],
+        "new transfers": [s for s in totals if s not in args.in_sample and s in scratch_seeds],
+        "new": [s for s in totals if s not in scratch_seeds],
     }
     for name, seeds in groups.items():
         if not seeds:
             continue
-        v = [totals[s] for s in sorted(seeds)]
+        seeds = sorted(seeds)
+        v = [totals[s] for s in seeds]
         in90 = sum(p["lo90"] <= x <= p["hi90"] for x in v)
         in50 = sum(p["lo50"] <= x <= p["hi50"] for x in v)
         print(
-            f"{name} seeds {sorted(seeds)}: in the 90% interval {in90}/{len(v)}, in the 50% {in50}/{len(v)}, "
+            f"{name} seeds {seeds}: in the 90% interval {in90}/{len(v)}, in the 50% {in50}/{len(v)}, "
             f"mean actual / predicted mean {np.mean(v) / p['mean']:.2f}"
         )
+        print("  " + ", ".join(f"{s}: {totals[s]:,.0f} ({totals[s] / p['mean']:.2f})" for s in seeds))
+        if name == "new" and len(v) > 1:
+            m = Model(records, tasks, args.prior_strength).simulate_mean(weights, args.rule, len(v), args.draws // 4)
+            lo, hi = m.interval(0.9)
+            inside = "inside" if lo <= np.mean(v) <= hi else "outside"
+            band = f"[{lo:,.0f}, {hi:,.0f}]"
+            print(f"  their mean {np.mean(v):,.0f}: {inside} the 90% interval of a mean of {len(v)} runs {band}")
+    if unfinished:
+        print(f"seeds that did not learn every task (totals used as they are): {unfinished}")
 
 
 if __name__ == "__main__":

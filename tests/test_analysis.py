@@ -544,3 +544,13 @@ def test_build_report_on_a_hand_made_store(tmp_path: Path):
     frontier = pd.read_csv(out / "frontier_predicted.csv")
     assert set(frontier.rule) == set(metrics.DEFAULT_RULES)
     assert store_label(Path("/nowhere/else/my-store")) == "my-store"
+
+
+def test_detectable_ratio_from_the_paired_spread() -> None:
+    b = {k: 100.0 for k in range(4)}
+    a = {0: 90.0, 1: 110.0, 2: 80.0, 3: 120.0}  # paired differences -10, 10, -20, 20: sd 18.26
+    ratio, pairs = metrics.detectable_ratio(a, b)
+    assert pairs == 4 and ratio == pytest.approx(1 - 2.8016 * 18.257 / (2 * 100), abs=1e-3)
+    # four times the seeds halve the detectable difference
+    assert metrics.detectable_ratio(a, b, seeds=16)[0] == pytest.approx(1 - 2.8016 * 18.257 / (4 * 100), abs=1e-3)
+    assert np.isnan(metrics.detectable_ratio({0: 1.0}, {0: 2.0})[0])

@@ -79,6 +79,8 @@ def _ratio_row(ev: Evidence, claim: str, a: str, b: str) -> dict[str, str]:
         # the verdict takes the paired interval: runs of one seed share their scratch runs
         n = f"{pairs} seeds, paired"
         measured += f"; paired by seed {_ci(pr, plo_, phi_)} ({n})"
+        mde, _ = metrics.detectable_ratio(_totals_by_seed(ev, a), _totals_by_seed(ev, b))
+        measured += f"; detectable at 80% power: a ratio of {mde:.2f} or below"
         lo, hi = plo_, phi_
     return dict(claim=claim, measured=measured, verdict=_side(lo, hi, 1.0, True), reason=_why(lo, hi, 1.0, True, n))
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Sequence
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -232,6 +233,25 @@ def paired_ratio_of_means(
         return float("nan"), float("nan"), float("nan"), len(x)
     point, lo, hi = paired_interval(x, y, lambda u, v: u.mean(axis=-1) / v.mean(axis=-1), reps, seed)
     return point, lo, hi, len(x)
+
+
+def detectable_ratio(
+    a: dict[Any, float], b: dict[Any, float], power: float = 0.8, alpha: float = 0.05, seeds: int | None = None
+) -> tuple[float, int]:
+    """The largest true ratio mean(a) / mean(b) below 1 that a paired comparison of `seeds` seeds
+    (default: as many as `a` and `b` share) detects with `power` at two-sided level `alpha`, from
+    the spread of the paired differences: 1 - (z_{1-alpha/2} + z_power) x sd(a - b) / (sqrt(n) x
+    mean(b)) (a normal approximation). With it, the number of pairs the spread was measured on;
+    NaN with fewer than two."""
+    keys = sorted(set(a) & set(b))
+    x, y = np.array([float(a[k]) for k in keys]), np.array([float(b[k]) for k in keys])
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) < 2 or not y.mean():
+        return float("nan"), len(x)
+    z = NormalDist().inv_cdf(1 - alpha / 2) + NormalDist().inv_cdf(power)
+    n = seeds if seeds is not None else len(x)
+    return float(1 - z * np.std(x - y, ddof=1) / (np.sqrt(n) * y.mean())), len(x)
 
 
 def coefficient_of_variation(values: np.ndarray) -> Any:

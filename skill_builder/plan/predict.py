@@ -139,6 +139,21 @@ class Model:
         totals = [self._one(weights, rule, np.random.default_rng(s), seed, first) for s in streams]
         return Prediction(np.array(totals, dtype=float))
 
+    def simulate_mean(self, weights: pd.DataFrame, rule: str, runs: int, draws: int, seed: int = 0) -> Prediction:
+        """The predictive distribution of the mean total of `runs` continual runs: each of `draws`
+        groups draws the edges' success probabilities once (the runs of one study meet the same
+        edges), then `runs` runs with outcomes, costs and scratch costs of their own."""
+        means = []
+        for stream in np.random.SeedSequence([seed, runs]).spawn(draws):
+            group, *singles = stream.spawn(runs + 1)
+            p = self._draw_p(np.random.default_rng(group))
+            totals = [self._one(weights, rule, np.random.default_rng(s), seed, p=p) for s in singles]
+            means.append(float(np.mean(totals)))
+        return Prediction(np.array(means))
+
+    def _draw_p(self, rng: np.random.Generator) -> dict[tuple[str, str], float]:
+        return {edge: self._p(e, rng) for edge, e in self.edges.items()}
+
     def candidates(self, weights: pd.DataFrame, draws: int, seed: int = 0) -> list[Curriculum]:
         """Trees worth simulating: Edmonds on `weights`, each of its neighbours without one of its
         transfer edges, and Edmonds on `draws` matrices drawn from the edges' posteriors (each
@@ -176,9 +191,19 @@ class Model:
         return sorted(ranked, key=lambda tp: tp[1].mean)
 
     def _one(
-        self, weights: pd.DataFrame, rule: str, rng: np.random.Generator, seed: int, first: Curriculum | None = None
+        self,
+        weights: pd.DataFrame,
+        rule: str,
+        rng: np.random.Generator,
+        seed: int,
+        first: Curriculum | None = None,
+        p: dict[tuple[str, str], float] | None = None,
     ) -> float:
-        p = {edge: self._p(e, rng) for edge, e in self.edges.items()}
+        """One simulated run's total; `p`, the edges' success probabilities, is drawn from their
+        posteriors when not given (then they are drawn, and discarded, all the same, so the run's
+        other draws do not depend on it)."""
+        drawn = self._draw_p(rng)
+        p = drawn if p is None else p
         luck = {edge: (rng.random(), rng.random()) for edge in self.edges}  # decides success, picks a cost
         scratch = {t: float(rng.choice(v)) if v else float(weights.at[SCRATCH, t]) for t, v in self.scratch.items()}
         learned: dict[str, str] = {}
