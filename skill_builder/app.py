@@ -258,12 +258,14 @@ def mode_plan(cfg: DictConfig) -> None:
     )
     if prediction is not None:
         p, strength = prediction, cfg.curriculum.prior_strength
-        print(
-            f"predictive distribution ({p['draws']:.0f} simulated runs, prior strength {strength:g}): "
-            f"mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, {p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}]"
-        )
+        print(f"predictive distribution ({p['draws']:.0f} simulated runs, prior strength {strength:g}): {_spread(p)}")
     if simulated is not None:
         print(simulated["line"])
+
+
+def _spread(p: dict[str, Any]) -> str:
+    """A predictive distribution as one phrase: its mean and its 50% and 90% intervals."""
+    return f"mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, {p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}]"
 
 
 def _cheapest_tree(learner: Any, costs: Any, edmonds: Any, draws: int, seed: int) -> dict[str, Any]:
@@ -312,6 +314,7 @@ def mode_continual(cfg: DictConfig) -> None:
     evaluation = OmegaConf.to_object(cfg.evaluation)
     root = continual_dir(settings.store, rule, cfg.seed)
     first = _simulated_first(cfg, settings, costs, start, plan_seed)
+    prediction = _continual_prediction(cfg, settings, costs, start, plan_seed, first)
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(
@@ -326,6 +329,7 @@ def mode_continual(cfg: DictConfig) -> None:
             start=start,
             costs_info=costs_info,
             first=first,
+            prediction=prediction,
         )
         tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
         return summary, _continual_figures(summary, root, tracker)
@@ -360,6 +364,23 @@ def _simulated_first(cfg: DictConfig, settings: Any, costs: Any, start: Any, see
     (best, prediction), *_ = model.cheapest(costs, cfg.curriculum.draws, seed)
     log.info("planner=simulated: first tree %s (simulated mean %s)", best.parent, f"{prediction.mean:,.0f}")
     return best
+
+
+def _continual_prediction(
+    cfg: DictConfig, settings: Any, costs: Any, start: Any, seed: int, first: Any
+) -> dict[str, Any] | None:
+    """The predictive distribution of this run's total (plan.predict, `curriculum.draws` simulated
+    runs of its rule on the store's records); None with draws=0, on matrix=PATH (no records), or
+    for a run that holds learned tasks (the simulation starts from an empty library)."""
+    if costs is None or cfg.matrix or start.learned or cfg.curriculum.draws <= 0:
+        return None
+    from skill_builder.plan.predict import Model
+    from skill_builder.store.records import planning_records
+
+    model = Model(planning_records(settings.store), list(settings.tasks), cfg.curriculum.prior_strength)
+    rule, draws = cfg.curriculum.rule, cfg.curriculum.draws
+    prediction = model.simulate(costs, rule, draws, seed=seed, first=first).to_dict()
+    return {**prediction, "prior_strength": cfg.curriculum.prior_strength}
 
 
 def _print_start(settings: Any, start: Any) -> None:
@@ -403,6 +424,10 @@ def _print_continual(summary: dict[str, Any], rule: str, seed: int) -> None:
         f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
         f"{t['scratch']:,.0f}); rejections {t['rejections']}"
     )
+    p = summary.get("prediction")
+    if p:
+        where = "inside" if p["lo90"] <= t["env_steps"] <= p["hi90"] else "outside"
+        print(f"predictive distribution ({p['draws']:.0f} simulated runs): {_spread(p)}; the total is {where} the 90%")
     if summary.get("costs"):
         print(_savings_line(summary["costs"]))
 

@@ -554,3 +554,15 @@ def test_detectable_ratio_from_the_paired_spread() -> None:
     # four times the seeds halve the detectable difference
     assert metrics.detectable_ratio(a, b, seeds=16)[0] == pytest.approx(1 - 2.8016 * 18.257 / (4 * 100), abs=1e-3)
     assert np.isnan(metrics.detectable_ratio({0: 1.0}, {0: 2.0})[0])
+
+
+def test_prediction_figure_draws_every_run_against_its_interval(tmp_path) -> None:
+    p = {"mean": 300_000, "lo50": 250_000, "hi50": 350_000, "lo90": 200_000, "hi90": 500_000}
+    runs = [
+        {"rule": rule, "seed": seed, "total": 280_000 + 50_000 * seed, "in_sample": seed < 1, "prediction": p}
+        for rule in ("optimal", "scratch")
+        for seed in range(3)
+    ]
+    path = figures.plot_prediction(runs, tmp_path / "prediction.png")
+    image = mpimg.imread(path)
+    assert image.shape[1] > image.shape[0] > 100

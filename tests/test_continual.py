@@ -199,3 +199,9 @@ def test_force_restarts_the_continual_run_and_reuses_the_matrix(tmp_path_factory
     aside = [p for p in root.parent.iterdir() if p.name.startswith("seed0.replaced-")]
     assert len(aside) == 1 and (aside[0] / "summary.json").exists()
     assert (root / "summary.json").exists()  # and the continual run itself started afresh
+    # its prediction, made before it started: every task from scratch, on the one seed the store
+    # holds of each, so the distribution is a point and the run lands on it
+    summary = read_json(root / "summary.json")
+    p = summary["prediction"]
+    assert p["lo90"] == p["mean"] == p["hi90"] == summary["totals"]["env_steps"]
+    assert "the total is inside the 90%" in result.stdout

@@ -426,6 +426,40 @@ def plot_frontier(predicted_stats: pd.DataFrame | None, actual_stats: pd.DataFra
 # --------------------------------------------------------------------------- learning curves
 
 
+def plot_prediction(runs: Sequence[Mapping[str, Any]], path: Path | str) -> Path:
+    """Each continual run's total against its predictive distribution, grouped by rule: the 90%
+    interval as a thin bar, the 50% as a thick one, the predicted mean as a tick, the actual total
+    as a dot (hollow when the run is in-sample: it replays measurements the plan was built on).
+    `runs`: dicts with rule, seed, total, in_sample and prediction (mean, lo50, hi50, lo90, hi90)."""
+    order = [r for r in RULE_COLORS if any(x["rule"] == r for x in runs)]
+    order += sorted({x["rule"] for x in runs} - set(order))
+    fig = _figure(figsize=(max(5.0, 0.32 * len(runs) + 1.5), 4.2))
+    ax = fig.subplots()
+    x, ticks, names = 0.0, [], []
+    for i, rule in enumerate(order):
+        color = _rule_color(rule, i)
+        group = sorted((r for r in runs if r["rule"] == rule), key=lambda r: r["seed"])
+        start = x
+        for run in group:
+            p = run["prediction"]
+            ax.vlines(x, p["lo90"], p["hi90"], color=color, alpha=0.35, linewidth=2)
+            ax.vlines(x, p["lo50"], p["hi50"], color=color, alpha=0.7, linewidth=6)
+            ax.hlines(p["mean"], x - 0.25, x + 0.25, color="black", linewidth=1)
+            face = "white" if run["in_sample"] else color
+            ax.plot(x, run["total"], marker="o", markersize=5, markerfacecolor=face, markeredgecolor="black", zorder=3)
+            x += 1
+        ticks.append((start + x - 1) / 2)
+        names.append(rule_label(rule))
+        x += 1
+    ax.set_xticks(ticks, names)
+    _steps_axis(ax, "y")
+    ax.set_ylabel("total env steps")
+    ax.set_title("Runs against their predictions (bars 50%, 90%; hollow: in-sample)", fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_curves(
     curves: Mapping[str, pd.DataFrame],
     path: Path | str,

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from skill_builder.analysis import ablations, figures, metrics
-from skill_builder.analysis.claims import Evidence, claims_table
+from skill_builder.analysis.claims import Evidence, claims_table, in_sample
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.plan.costs import (
@@ -171,6 +171,7 @@ def build_report(
         _forward_transfer_section(r, summaries)
         forgetting = _forgetting_section(r, summaries)
         _continual_figures(r, summaries)
+        _prediction_figure(r, summaries)
     if pred_stats is not None or act_stats is not None:
         r.written["frontier"] = figures.plot_frontier(pred_stats, act_stats, out / "frontier.png")
     if weights is not None and plans.get("optimal") is not None:
@@ -375,6 +376,32 @@ def _continual_figures(r: _Report, summaries: list[dict[str, Any]]) -> None:
                     bounds,
                     title=f"Continual run, {figures.rule_label(rule)} curriculum",
                 )
+
+
+def _prediction_figure(r: _Report, summaries: list[dict[str, Any]]) -> None:
+    """Each continual run that holds its predictive distribution, against it (prediction.png)."""
+    runs = [
+        {
+            "rule": s["rule"],
+            "seed": s["seed"],
+            "total": s["totals"]["env_steps"],
+            "in_sample": in_sample(s),
+            "prediction": s["prediction"],
+        }
+        for s in summaries
+        if s.get("prediction") and metrics._same(s.get("threshold"), r.threshold)
+    ]
+    if not runs:
+        return
+    r.written["prediction"] = figures.plot_prediction(runs, r.out / "prediction.png")
+    inside = sum(x["prediction"]["lo90"] <= x["total"] <= x["prediction"]["hi90"] for x in runs)
+    r.md += [
+        "## Each run against its prediction",
+        "",
+        f"{inside} of {len(runs)} continual runs ended inside the 90% predictive interval made before they "
+        "started (hollow markers: in-sample runs). ![prediction](prediction.png)",
+        "",
+    ]
 
 
 def _claims_section(r: _Report, evidence: Evidence) -> None:

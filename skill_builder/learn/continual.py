@@ -349,8 +349,12 @@ def run_continual(
     start: Start | None = None,
     costs_info: dict[str, Any] | None = None,
     first: Curriculum | None = None,
+    prediction: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Learn every task of `settings.tasks` continually; write and return summary.json.
+
+    `prediction`: the predictive distribution of the run's total made before it started
+    (plan.predict), kept in the summary.
 
     `first`: the tree to start from (curriculum.planner=simulated) instead of the rule's plan on
     `costs`; the re-plans after a rejection are the rule's.
@@ -384,6 +388,7 @@ def run_continual(
         "order": list(progress.learned),
         "per_task": per_task,
         "totals": _totals(progress, phases),
+        "prediction": prediction,
         # the last phase's initial plan: every task, those held at its start fixed
         "curriculum": initial.to_dict(),
         "replans": [{**r, "phase": p["phase"]} for p in phases for r in p["replans"]],
