@@ -733,7 +733,10 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
             sys.exit(f"the demo failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
         summaries = list(Path(tmp, "store").glob("continual/*/seed*/summary.json"))
         totals = json.loads(summaries[0].read_text())["totals"] if summaries else {}
-        runs = len(list(Path(tmp, "store").glob("runs/*/seed*/record.json")))
+        records = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("runs/*/seed*/record.json")]
+        runs = len(records)
+        transfers = [r for r in records if r["base"] not in ("scratch", r["task"])]
+        outrun = sum(r["outcome"] == "outrun" for r in transfers)
     report = {
         "schema": 1,
         "machine": machine_info(),
@@ -741,14 +744,19 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         "load_avg": {"start": list(load_start), "end": list(os.getloadavg())},
         "wall_s": wall,
         "matrix_runs": runs,
+        "transfer_runs": len(transfers),
+        "transfer_env_steps": sum(r["env_steps"] for r in transfers),
+        "transfers_outrun": outrun,
         "continual_env_steps": totals.get("env_steps"),
+        "continual_order": json.loads(summaries[0].read_text())["order"] if summaries else None,
     }
     path = out.with_name("demo.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=2) + "\n")
     out.with_name("demo_stdout.txt").write_text(proc.stdout)  # what the quickstart prints
     print(
-        f"demo from an empty store: {wall / 60:.1f} min ({runs} matrix runs, continual run "
+        f"demo from an empty store: {wall / 60:.1f} min ({runs} matrix runs; {len(transfers)} transfers, "
+        f"{report['transfer_env_steps']:,} env steps, {outrun} stopped by a race; continual run "
         f"{totals.get('env_steps', 0):,} env steps); wrote {path}"
     )
     return report

@@ -28,8 +28,16 @@ if str(PROJECT_ROOT) not in sys.path:
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.curriculum import Curriculum, plan  # noqa: E402
-from skill_builder.plan.race import Halving, Signal, full_spent, rank_correlation, run_race  # noqa: E402
-from skill_builder.store.layout import run_dir, scratch_dirs, seed_of  # noqa: E402
+from skill_builder.plan.race import (  # noqa: E402
+    Halving,
+    Signal,
+    curve_signal,
+    full_spent,
+    mean_signal,
+    rank_correlation,
+    run_race,
+)
+from skill_builder.store.layout import run_dir, scratch_dirs  # noqa: E402
 from skill_builder.store.records import RunRecord, load_records, read_curve  # noqa: E402
 
 STORES = [
@@ -56,26 +64,21 @@ def total_on(tree: Curriculum, full: object) -> float:
     return float(sum(full.at[base, target] for target, base in tree.parent.items()))
 
 
-def curve_signal(store: Path) -> tuple[Signal, object]:
-    """The halving's signals from the recorded curves: an arm's (success rate, mean return) at the
-    last point of its curve within the given env steps ((-inf, -inf) before its first point), and
-    the same for learning the target from scratch (the mean over its scratch seeds)."""
-    curves: dict[tuple[str, str, int], object] = {}
+def store_signals(store: Path) -> tuple[Signal, object]:
+    """The halving's signals from the recorded curves (plan.race.curve_signal and mean_signal):
+    an arm's at the given env steps, and learning the target from scratch (its scratch seeds)."""
+    curves: dict[Path, object] = {}
 
-    def at(key: tuple[str, str, int], steps: int) -> tuple[float, float]:
-        if key not in curves:
-            curves[key] = read_curve(run_dir(store, *key))
-        within = curves[key][curves[key]["env_steps"] <= steps]
-        if not len(within):
-            return (-math.inf, -math.inf)
-        return (float(within["success_rate"].iloc[-1]), float(within["mean_return"].iloc[-1]))
+    def curve(folder: Path) -> object:
+        if folder not in curves:
+            curves[folder] = read_curve(folder)
+        return curves[folder]
 
     def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
-        return at((record.base, record.task, record.seed), steps)
+        return curve_signal(curve(run_dir(store, record.base, record.task, record.seed)), steps)
 
     def scratch(task: str, steps: int) -> tuple[float, ...]:
-        points = [at((SCRATCH, task, seed_of(d)), steps) for d in scratch_dirs(store, task)]
-        return tuple(sum(p[i] for p in points) / len(points) for i in range(2)) if points else (-math.inf,) * 2
+        return mean_signal([curve(d) for d in scratch_dirs(store, task)], steps)
 
     return signal, scratch
 
@@ -101,7 +104,7 @@ def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -
     def tree_edges(recs: list[RunRecord]) -> list[tuple[str, str]]:
         return [(b, t) for t, b in optimal(recs, tasks).parent.items() if b != SCRATCH]
 
-    signal, scratch = curve_signal(store)
+    signal, scratch = store_signals(store)
     rows = []
     for seeds, margin, first, vs_scratch in grid:
         halving = Halving(signal, first, scratch=scratch if vs_scratch else None) if first else None

@@ -184,7 +184,8 @@ def planning_weights(cfg: DictConfig, records: list[Any], tasks: list[str]) -> A
 
 def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
     """The weight matrix from matrix=PATH (used as it is), else from the store's records under
-    `curriculum.cost_model` (running what is missing first)."""
+    `curriculum.cost_model` (running what is missing first: the full matrix, or with
+    `matrix_schedule=race` only what the optimal curriculum needs)."""
     from skill_builder.learn.jobs import ensure_matrix
     from skill_builder.plan.costs import fill_scratch, read_matrix
     from skill_builder.store.records import planning_records
@@ -201,7 +202,13 @@ def _costs_for(cfg: DictConfig, settings: Any, needs_transfers: bool) -> Any:
         "group": cfg.logger.group or sweep_group(),
         "config": to_container(cfg),
     }
-    ensure_matrix(settings, list(cfg.matrix_seeds), needs_transfers, tracking, jobs=int(cfg.jobs))
+    seeds, jobs = list(cfg.matrix_seeds), int(cfg.jobs)
+    if cfg.matrix_schedule == "race" and needs_transfers:
+        from skill_builder.learn.race import ensure_race
+
+        ensure_race(settings, seeds, cfg.race, cfg.curriculum.cost_model, tracking, jobs)
+    else:
+        ensure_matrix(settings, seeds, needs_transfers, tracking, jobs=jobs)
     records = planning_records(settings.store)
     return fill_scratch(planning_weights(cfg, records, list(settings.tasks)), settings.budget.max_steps)
 

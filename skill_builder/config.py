@@ -73,6 +73,7 @@ class PPOConfig:
 HASH_NEUTRAL_PPO: dict[str, Any] = {"log_std_min": None, "log_std_max": None, "obs_norm_epsilon": 1e-8}
 HASH_NEUTRAL_TRANSFER: dict[str, Any] = {"rejection_rule": "paper"}
 REJECTION_RULES = ("paper", "expected")
+MATRIX_SCHEDULES = ("full", "race")
 
 
 @dataclass
@@ -141,6 +142,20 @@ class CurriculumConfig:
 
 
 @dataclass
+class RaceConfig:
+    """How `matrix_schedule=race` measures (learn/race.py; chosen by experiments/replay_schedule.py)."""
+
+    # the runner-ups go on to (1 + margin) x the winner's steps to the threshold
+    margin: float = 0.5
+    # successive halving: at this many env steps, and every `factor` times further on, the worse
+    # half of the arms still running stops; the rungs are also where the race looks for a winner
+    first_rung: int = 25_000
+    factor: float = 2.0
+    vs_scratch: bool = True  # an arm below the target's scratch curve at a rung stops too
+    first_seeds: int = 1  # seeds raced at first; an edge's other seeds are measured once the tree needs it
+
+
+@dataclass
 class LoggerConfig:
     backend: str = "wandb"  # wandb | none
     mode: str = "offline"  # offline | online | disabled
@@ -195,6 +210,10 @@ class Config:
     # seeds of the runs a missing matrix needs: transfer seed k clones the seed-k scratch skill, so
     # every edge is measured from several base skills (one seed per edge overfits the plan)
     matrix_seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    # how a missing matrix is measured: full (every ordered pair, every seed) | race (only what
+    # the optimal curriculum needs: a race per target; `race.*`)
+    matrix_schedule: str = "full"
+    race: RaceConfig = field(default_factory=RaceConfig)
     force: bool = False
     jobs: int = 1  # parallel processes for the scratch and transfer runs a missing matrix needs
 

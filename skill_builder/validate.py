@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from skill_builder.config import MODES, OBS_NORM, OBS_NORM_UPDATE, REJECTION_RULES
+from skill_builder.config import MATRIX_SCHEDULES, MODES, OBS_NORM, OBS_NORM_UPDATE, REJECTION_RULES
 from skill_builder.env.tasks import MT10, check_base, check_task
 from skill_builder.errors import UserError
 from skill_builder.plan.costs import COST_MODELS
@@ -28,6 +28,7 @@ def validate(cfg: Any) -> None:
     _check_curriculum(cfg.curriculum)
     _check_logger(cfg.logger)
     _check_top_level(cfg)
+    _check_race(cfg)
 
 
 def _check_task_set(cfg: Any) -> None:
@@ -189,3 +190,22 @@ def _check_top_level(cfg: Any) -> None:
         )
     if cfg.env.goal_index is not None:
         _require(0 <= cfg.env.goal_index < 50, f"env.goal_index={cfg.env.goal_index} must be in [0, 50) or null")
+
+
+def _check_race(cfg: Any) -> None:
+    """matrix_schedule and the race's settings; the race measures what the optimal rule needs."""
+    r = cfg.race
+    _require(
+        cfg.matrix_schedule in MATRIX_SCHEDULES,
+        f"matrix_schedule '{cfg.matrix_schedule}'; allowed: {', '.join(MATRIX_SCHEDULES)}",
+    )
+    _require(r.margin >= 0, f"race.margin={r.margin} must be >= 0 (the winner runs to its own cost)")
+    _require(r.first_rung > 0, f"race.first_rung={r.first_rung} must be a positive step count")
+    _require(r.factor > 1, f"race.factor={r.factor} must be > 1 (the rungs grow geometrically)")
+    _require(r.first_seeds >= 1, f"race.first_seeds={r.first_seeds} must be >= 1")
+    if cfg.matrix_schedule == "race" and cfg.mode.name == "continual":
+        _require(
+            cfg.curriculum.rule in ("optimal", "scratch"),
+            f"matrix_schedule=race measures only what the optimal curriculum needs; curriculum.rule="
+            f"{cfg.curriculum.rule} needs the full matrix (matrix_schedule=full)",
+        )

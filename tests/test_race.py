@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
+import pandas as pd
 import pytest
 
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
 from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
-from skill_builder.store.records import RunRecord
+from skill_builder.env.tasks import SCRATCH
+from skill_builder.store.files import read_json
+from skill_builder.store.layout import run_dir
+from skill_builder.store.records import RunRecord, load_records, read_record, write_record
 
 TASKS = ["a", "b", "c"]
 
@@ -50,11 +55,11 @@ def test_halving_stops_the_worse_half_at_each_rung_and_the_arms_behind_scratch()
     with pytest.raises(ValueError, match="first > 0 and factor > 1"):
         Halving(signal, 0)
     # an arm that ends before a rung (b, rejected at 15k) drops out with its own steps; at 20k the
-    # better two of a, e, c go on; by the next rung (200k) a has reached the threshold at 90k, and
-    # with a margin of 0.5 the arm still running (e) goes on to 135k
+    # better two of a, e, c go on; the race looks for a winner at the rungs only, so by the next
+    # rung (200k), where it sees that a reached the threshold at 90k, e has run to its own end
     early = [run("a", "d", 90_000, 90_000), run("b", "d", None, 15_000)]
     early += [run("e", "d", None, 150_000), run("c", "d", None, 200_000)]
-    assert race_steps(early, 0.5, Halving(signal, 20_000, factor=10)) == [90_000, 15_000, 135_000, 20_000]
+    assert race_steps(early, 0.5, Halving(signal, 20_000, factor=10)) == [90_000, 15_000, 150_000, 20_000]
 
 
 def _matrix(seeds: int = 1) -> list[RunRecord]:
@@ -103,3 +108,69 @@ def test_extra_seeds_only_for_the_edges_the_tree_chooses() -> None:
             seeds[(r.base, r.task)].add(r.seed)
     assert all(seeds[(b, t)] == {0, 1, 2} for t, b in tree.items() if b != "scratch")
     assert all(s == {0} for e, s in seeds.items() if tree.get(e[1]) != e[0])
+
+
+# --------------------------------------------------------------------------- the race, run for real
+
+
+def _write_arm(store, base: str, target: str, success: list[float], outcome: str = "paused", cost=None) -> None:
+    steps = [10_000 * (i + 1) for i in range(len(success))]
+    curve = pd.DataFrame({"env_steps": steps, "episodes": steps, "success_rate": success, "mean_return": success})
+    record = RunRecord(task=target, base=base, seed=0, outcome=outcome, cost=cost, env_steps=steps[-1], threshold=0.9)
+    write_record(run_dir(store, base, target, 0), record, curve)
+
+
+def test_a_rung_halves_the_race_and_drops_arms_behind_scratch(tmp_path) -> None:
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.race import Race, _decide
+
+    settings = SimpleNamespace(store=tmp_path)
+    _write_arm(tmp_path, SCRATCH, "d", [0.0, 0.2])  # the target's scratch curve: 0.2 at 20k
+    for base, success in {"a": [0.0, 0.5], "b": [0.1, 0.3], "c": [0.0, 0.1], "e": [0.0, 0.0]}.items():
+        _write_arm(tmp_path, base, "d", success)
+    race = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, race, 20_000, RaceConfig(vs_scratch=False))
+    assert race.alive == ["a", "b"] and set(race.stops) == {"c", "e"}  # the better half goes on
+    assert race.stops["e"] == (20_000, "halving at 20,000 env steps: ranked 4 of 4")
+    race = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, race, 20_000, RaceConfig(vs_scratch=True))
+    assert race.alive == ["a", "b"]  # both at or above the scratch curve's 0.2
+    race = Race("d", 0, ["c", "e"])
+    _decide(settings, race, 20_000, RaceConfig(vs_scratch=True))
+    assert race.alive == [] and race.stops["c"][1] == "behind the scratch curve at 20,000 env steps"
+
+
+def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> None:
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.race import Race, _decide
+
+    _write_arm(tmp_path, "a", "d", [0.5, 0.95], outcome="success", cost=20_000)
+    _write_arm(tmp_path, "b", "d", [0.1, 0.3])
+    race = Race("d", 0, ["a", "b"])
+    _decide(SimpleNamespace(store=tmp_path), race, 20_000, RaceConfig(margin=0.5))
+    assert race.alive == [] and race.stops == {"b": (30_000, "outrun by a (threshold at 20,000 env steps, margin 0.5)")}
+
+
+def test_the_online_race_measures_the_tree_and_a_stopped_run_goes_on_later(tiny_scratch_store, tmp_path) -> None:
+    from .conftest import TINY, cli_in_process, copy_store
+
+    store = copy_store(tiny_scratch_store, tmp_path / "store")
+    tiny = ["task_set=pair", *TINY, f"store={store}"]
+    result = cli_in_process(*tiny, "evaluation.episodes=1", "matrix_schedule=race", "race.first_rung=2000")
+    assert result.returncode == 0, result.stderr
+    records = {r.pair: r for r in load_records(store)[0] if r.base != SCRATCH}
+    assert set(records) == {"reach-v3->drawer-close-v3", "drawer-close-v3->reach-v3"}
+    tree = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")["curriculum"]["parent"]
+    stopped = [pair for pair, r in records.items() if r.outcome == OUTRUN]
+    assert stopped, "no arm was stopped: the test's rungs no longer make the race stop one"
+    for pair in stopped:
+        base, target = pair.split("->")
+        assert tree[target] != base  # the tree stands on complete runs only
+        assert records[pair].env_steps in (2000, 4000) and "scratch curve" in records[pair].stopped_by
+    # a later run that asks for the whole budget carries a stopped run on from its checkpoint
+    base, target = stopped[0].split("->")
+    result = cli_in_process("mode=transfer", f"base={base}", f"target={target}", *tiny)
+    assert result.returncode == 0, result.stderr
+    assert "from its checkpoint at" in result.stdout + result.stderr
+    after = read_record(run_dir(store, base, target, 0))
+    assert after.outcome != OUTRUN and after.env_steps > records[stopped[0]].env_steps and after.stopped_by is None

@@ -294,13 +294,13 @@ def ensure_matrix(
     for i, stage in enumerate(stages):
         todo = [job for job in stage if settings.force or _unfinished(settings, *job)]
         if i > 0 and not settings.transfer.allow_failed_base:
-            failed = {(b, s) for b, _, s in todo if not _reached(settings, b, s)}
+            failed = {(b, s) for b, _, s in todo if not scratch_reached(settings, b, s)}
             for b, s in sorted(failed):
                 log.warning("base %s seed %d never reached the threshold: its transfers are not run", b, s)
             todo = [job for job in todo if (job[0], job[2]) not in failed]
             stage = [job for job in stage if (job[0], job[2]) not in failed]
         progress = stage_progress(settings, len(todo), len(stage) - len(todo), transfers=i > 0, jobs=jobs)
-        run_jobs([(_matrix_job, (settings, *job, tracking)) for job in todo], jobs, progress)
+        run_jobs([(matrix_job, (settings, *job, tracking)) for job in todo], jobs, progress)
     records = planning_records(settings.store)
     costs, _ = cost_matrix(records, settings.tasks)
     return costs
@@ -323,7 +323,8 @@ def stage_progress(settings: Settings, todo: int, reused: int, transfers: bool, 
     return Progress(stage, todo, reused, settings.budget.max_steps, rate, jobs)
 
 
-def _reached(settings: Settings, task: str, seed: int) -> bool:
+def scratch_reached(settings: Settings, task: str, seed: int) -> bool:
+    """Whether the store's scratch run of `task` and `seed` reached the threshold (a base to clone)."""
     directory = run_dir(settings.store, SCRATCH, task, seed)
     if not (directory / "record.json").exists():
         return False
@@ -360,7 +361,8 @@ def _in_worker(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
     return fn(*args)
 
 
-def _matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> Any:
+def matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> Any:
+    """One scratch or transfer run of the matrix, tracked (the job `run_jobs` dispatches)."""
     if base == SCRATCH:
         name, tags, fn = f"train:{target}:s{seed}", ["train", "scratch"], run_scratch
         args: tuple[Any, ...] = (settings, target, seed)

@@ -36,14 +36,14 @@ from skill_builder.learn.jobs import (
     run_scratch,
     run_tracked,
     run_transfer,
+    scratch_reached,
     stage_progress,
-    threshold_skill,
     transfer_spec,
 )
 from skill_builder.plan.costs import fill_scratch
 from skill_builder.store.files import file_sha256, read_json, write_json
 from skill_builder.store.layout import run_dir
-from skill_builder.store.records import RunRecord, read_record
+from skill_builder.store.records import RunRecord
 from skill_builder.store.skills import Skill, SkillLibrary
 
 log = logging.getLogger(__name__)
@@ -350,14 +350,6 @@ def run_library_transfer(
     return train_run(spec, tracker)
 
 
-def _reached(settings: Settings, task: str, seed: int) -> bool:
-    """Whether the store's scratch run of `task` and `seed` reached the threshold."""
-    directory = run_dir(settings.store, SCRATCH, task, seed)
-    if not (directory / "record.json").exists():
-        return False
-    return threshold_skill(read_record(directory), settings.budget.threshold) is not None
-
-
 def ensure_missing_costs(
     settings: Settings,
     bases: dict[str, LibrarySkill],
@@ -381,7 +373,7 @@ def ensure_missing_costs(
         library_jobs = [("library", bases[b], t, s) for s in seeds for b in bases for t in new]
         store_jobs = [("store", b, t, s) for s in seeds for b in new for t in new if b != t]
         if not settings.transfer.allow_failed_base:
-            failed = sorted({(b, s) for _, b, _, s in store_jobs if not _reached(settings, b, s)})
+            failed = sorted({(b, s) for _, b, _, s in store_jobs if not scratch_reached(settings, b, s)})
             for b, s in failed:
                 log.warning("base %s seed %d never reached the threshold: its transfers are not run", b, s)
             store_jobs = [j for j in store_jobs if (j[1], j[3]) not in failed]

@@ -28,9 +28,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.store.records import RunRecord
-
-OUTRUN = "outrun"  # the outcome of a run stopped because another candidate reached the threshold first
+from skill_builder.store.records import OUTRUN, RunRecord
 
 
 def spent_at(record: RunRecord) -> int:
@@ -40,6 +38,24 @@ def spent_at(record: RunRecord) -> int:
 
 
 Signal = Callable[[RunRecord, int], tuple[float, ...]]
+NO_SIGNAL = (-math.inf, -math.inf)
+
+
+def curve_signal(curve: pd.DataFrame, steps: int) -> tuple[float, float]:
+    """The halving's signal of a learning curve at `steps`: (success rate, mean return) at its
+    last point within them (NO_SIGNAL before its first point). Higher is better."""
+    within = curve[curve["env_steps"] <= steps]
+    if not len(within):
+        return NO_SIGNAL
+    return float(within["success_rate"].iloc[-1]), float(within["mean_return"].iloc[-1])
+
+
+def mean_signal(curves: Sequence[pd.DataFrame], steps: int) -> tuple[float, float]:
+    """The signal of learning from scratch at `steps`: the mean over the scratch seeds' curves."""
+    points = [curve_signal(c, steps) for c in curves]
+    if not points:
+        return NO_SIGNAL
+    return float(sum(p[0] for p in points) / len(points)), float(sum(p[1] for p in points) / len(points))
 
 
 @dataclass(frozen=True)
@@ -78,6 +94,8 @@ def race_steps(arms: Sequence[RunRecord], margin: float, halving: Halving | None
         hits = [arms[i].cost for i in alive if arms[i].cost is not None and arms[i].cost <= at]
         if hits:  # the first arm still running to reach the threshold ends the race
             stop = math.inf if math.isinf(margin) else int(min(hits) * (1 + margin))
+            # with rungs, the arms have already run to this rung when the hit is seen
+            stop = max(stop, int(at)) if halving else stop
             return [min(given[i], stop) if i in alive else given[i] for i in range(len(arms))]
         running = [i for i in alive if ends[i] > at]
         if halving is None or not running or (len(running) == 1 and halving.scratch is None):

@@ -28,7 +28,11 @@ log = logging.getLogger(__name__)
 
 CURVE_COLUMNS = ["env_steps", "episodes", "success_rate", "mean_return", "window_full", "wall_time"]
 # "paused": stopped at `pause_at` before the budget, its checkpoint kept; asking for more steps resumes it.
-OUTCOMES = ("success", "rejected", "capped", "budget", "paused")
+# "outrun": stopped by the race (learn/race.py: another candidate reached the threshold first, or
+# it lost a halving rung), its checkpoint kept; a censored measurement the plan reads as a
+# failure at its steps, carried on by any later run that asks for its whole budget.
+OUTRUN = "outrun"
+OUTCOMES = ("success", "rejected", "capped", "budget", "paused", OUTRUN)
 
 
 @dataclass
@@ -38,7 +42,7 @@ class RunRecord:
     task: str
     base: str
     seed: int
-    outcome: str  # success | rejected | capped | budget | paused
+    outcome: str  # success | rejected | capped | budget | paused | outrun
     cost: int | None  # env steps until the threshold was first reached (warm-up included)
     env_steps: int  # env steps the run used in all (warm-up included)
     threshold: float
@@ -56,6 +60,7 @@ class RunRecord:
     cap_steps: int | None = None
     stop_cap: int | None = None  # where a transfer past the threshold stopped unless it reached stop_at
     base_seed: int | None = None
+    stopped_by: str | None = None  # why the race stopped it (outcome outrun)
     snapshots: dict[str, str] = field(default_factory=dict)  # threshold -> skill id when first reached
     wall_time: float = 0.0
     steps_per_second: float = 0.0
@@ -125,9 +130,9 @@ def planning_records(store: Path) -> list[RunRecord]:
 
 
 def goes_on(record: RunRecord, pause_at: int | None) -> bool:
-    """A paused run that stopped short of what is asked (`pause_at`; None: its whole budget):
-    it goes on from its checkpoint instead of being reused."""
-    return record.outcome == "paused" and (pause_at is None or pause_at > record.env_steps)
+    """A paused or outrun run that stopped short of what is asked (`pause_at`; None: its whole
+    budget): it goes on from its checkpoint instead of being reused."""
+    return record.outcome in ("paused", OUTRUN) and (pause_at is None or pause_at > record.env_steps)
 
 
 def check_settings(directory: Path, record: RunRecord, config_hash: str) -> None:

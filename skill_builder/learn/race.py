@@ -1,0 +1,189 @@
+"""The race, run for real: measure only what the optimal curriculum needs (`matrix_schedule=race`).
+
+The same rules as the offline replay (plan/race.py), on runs that train: every scratch run of the
+matrix seeds first (the costs, caps and references every plan needs); then, for each target and
+each of the first `race.first_seeds` seeds, every candidate base's transfer advances in lockstep
+from rung to rung (`race.first_rung`, then x `race.factor`; each rung a `pause_at`, so a run
+stops there with its checkpoint and later goes on from it). At each rung:
+
+- an arm that reached the threshold wins its race: the others still running go on to
+  (1 + `race.margin`) x its steps (or stay at the rung, if they are already past that) and stop;
+- otherwise the worse half of the arms still running (by success rate, then mean return) stops,
+  and with `race.vs_scratch` so does every arm below the target's scratch curve at the rung.
+
+A stopped run is `outrun` (censored, resumable; its record says why). Then the optimal tree is
+planned on the records, and every edge of it with a censored run, or a seed not raced, is run to
+its end, and the tree planned again, until it stands on complete runs. The races' rungs for all
+targets run together, `jobs` at a time. Every decision is a function of the records, so a killed
+race resumes: the runs already at a rung are reused and the same decisions are taken again.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from skill_builder.config import RaceConfig
+from skill_builder.env.tasks import SCRATCH
+from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jobs, scratch_reached, stage_progress
+from skill_builder.plan.costs import edge_costs, fill_scratch
+from skill_builder.plan.curriculum import Curriculum, plan
+from skill_builder.plan.race import curve_signal, mean_signal
+from skill_builder.store.layout import run_dir, scratch_dirs
+from skill_builder.store.records import OUTRUN, RunRecord, planning_records, read_curve, read_record, write_record
+
+log = logging.getLogger(__name__)
+
+Arm = tuple[str, str, int]  # (base, target, seed)
+
+
+@dataclass
+class Race:
+    """One target's race on one seed: the bases still running."""
+
+    target: str
+    seed: int
+    alive: list[str]
+    stops: dict[str, tuple[int | None, str]] = field(default_factory=dict)  # base -> (steps or None: its end, why)
+
+
+def ensure_race(
+    settings: Settings,
+    seeds: list[int],
+    race: RaceConfig,
+    cost_model: str = "expected",
+    tracking: dict[str, Any] | None = None,
+    jobs: int = 1,
+) -> Curriculum:
+    """Measure the store's matrix by racing (module docstring); the optimal tree it stands on."""
+    ensure_matrix(settings, seeds, transfers=False, tracking=tracking, jobs=jobs)
+    settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
+    races = [
+        Race(t, s, [b for b in settings.tasks if b != t and _clonable(settings, b, s)])
+        for s in seeds[: race.first_seeds]
+        for t in settings.tasks
+    ]
+    at = float(race.first_rung)
+    while any(r.alive for r in races):
+        _advance(settings, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], tracking, jobs)
+        for r in races:
+            _decide(settings, r, int(at), race)
+        _advance(settings, [(b, r.target, r.seed, s) for r in races for b, (s, _) in r.stops.items()], tracking, jobs)
+        for r in races:
+            _mark_outrun(settings, r)
+        at *= race.factor
+    tree = _verify(settings, seeds, cost_model, tracking, jobs)
+    transfers = [r for r in planning_records(settings.store) if r.base not in (SCRATCH, r.task)]
+    stopped = sum(r.outcome == OUTRUN for r in transfers)
+    possible = len(seeds) * len(settings.tasks) * (len(settings.tasks) - 1)
+    steps = f"{sum(r.env_steps for r in transfers):,}"
+    log.info(
+        "race: %d of %d possible transfer runs measured (%d stopped), %s env steps",
+        len(transfers),
+        possible,
+        stopped,
+        steps,
+    )
+    return tree
+
+
+def _advance(settings: Settings, arms: list[tuple[str, str, int, int | None]], tracking: Any, jobs: int) -> None:
+    """Run every (base, target, seed) to its `pause_at` (None: to its end), `jobs` at a time."""
+    todo = [a for a in arms if _short_of(settings, *a)]
+    if not todo:
+        return
+    progress = stage_progress(settings, len(todo), len(arms) - len(todo), transfers=True, jobs=jobs)
+    calls = [(matrix_job, (replace(settings, pause_at=p), b, t, s, tracking)) for b, t, s, p in todo]
+    run_jobs(calls, jobs, progress)
+
+
+def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: int | None) -> bool:
+    """The run has no record yet, or is stopped (paused, outrun) short of `pause_at`."""
+    folder = run_dir(settings.store, base, target, seed)
+    if not (folder / "record.json").exists():
+        return True
+    r = read_record(folder)
+    return r.outcome in ("paused", OUTRUN) and (pause_at is None or r.env_steps < pause_at)
+
+
+def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
+    """The race's decision at rung `at`: a winner ends it, else the halving thins it."""
+    records = {b: read_record(run_dir(settings.store, b, race.target, race.seed)) for b in race.alive}
+    hits = {b: r.cost for b, r in records.items() if r.cost is not None and r.cost <= at}
+    running = [b for b, r in records.items() if r.outcome == "paused"]
+    if hits:
+        winner = min(hits, key=lambda b: (hits[b], b))
+        stop = max(int(hits[winner] * (1 + cfg.margin)), at)
+        why = f"outrun by {winner} (threshold at {hits[winner]:,} env steps, margin {cfg.margin:g})"
+        race.stops.update({b: (stop, why) for b in running})
+        race.alive = []
+        return
+    if not running or (len(running) == 1 and not cfg.vs_scratch):
+        race.stops.update({b: (None, "") for b in running})  # a lone arm runs to its own end
+        race.alive = []
+        return
+    signal = {b: curve_signal(read_curve(run_dir(settings.store, b, race.target, race.seed)), at) for b in running}
+    ranked = sorted(running, key=lambda b: signal[b], reverse=True)
+    keep = ranked[: math.ceil(len(ranked) / 2)]
+    for b in ranked[len(keep) :]:
+        race.stops[b] = (at, f"halving at {at:,} env steps: ranked {ranked.index(b) + 1} of {len(ranked)}")
+    if cfg.vs_scratch:
+        scratch = mean_signal([read_curve(d) for d in scratch_dirs(settings.store, race.target)], at)
+        for b in [b for b in keep if signal[b] < scratch]:
+            keep.remove(b)
+            race.stops[b] = (at, f"behind the scratch curve at {at:,} env steps")
+    race.alive = keep
+
+
+def _mark_outrun(settings: Settings, race: Race) -> None:
+    """Every run the race stopped, still paused: outcome outrun, with why."""
+    for base, (_, why) in race.stops.items():
+        folder = run_dir(settings.store, base, race.target, race.seed)
+        record = read_record(folder)
+        if why and record.outcome == "paused":
+            write_record(folder, replace(record, outcome=OUTRUN, stopped_by=why), read_curve(folder))
+            log.info(
+                "race %s seed %d: %s->%s stopped at %s env steps: %s",
+                race.target,
+                race.seed,
+                base,
+                race.target,
+                f"{record.env_steps:,}",
+                why,
+            )
+    race.stops.clear()
+
+
+def _verify(settings: Settings, seeds: list[int], cost_model: str, tracking: Any, jobs: int) -> Curriculum:
+    """Carry on the optimal tree's censored or unmeasured edges until it stands on complete runs."""
+    while True:
+        records = planning_records(settings.store)
+        weights = fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
+        tree = plan(weights, "optimal", tasks=settings.tasks)
+        todo = [
+            (b, t, s, None)
+            for t, b in tree.parent.items()
+            if b != SCRATCH
+            for s in seeds
+            if _clonable(settings, b, s) and _censored(settings, b, t, s)
+        ]
+        if not todo:
+            return tree
+        log.info("the race's tree needs %d more run(s) measured to their end: %s", len(todo), todo)
+        _advance(settings, todo, tracking, jobs)
+
+
+def _clonable(settings: Settings, base: str, seed: int) -> bool:
+    """A base skill the transfers may clone (one that reached the threshold, unless allowed)."""
+    return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
+
+
+def _censored(settings: Settings, base: str, target: str, seed: int) -> bool:
+    """No record, or one the race stopped before the threshold."""
+    folder = run_dir(settings.store, base, target, seed)
+    if not (folder / "record.json").exists():
+        return True
+    r: RunRecord = read_record(folder)
+    return r.outcome in ("paused", OUTRUN) and r.cost is None
