@@ -8,10 +8,10 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
+from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
 from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
-from skill_builder.env.tasks import SCRATCH
 from skill_builder.store.files import read_json
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import RunRecord, load_records, read_record, write_record
