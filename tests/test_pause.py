@@ -4,7 +4,6 @@ settings leave every committed record's config hash as it was."""
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,14 +15,8 @@ from skill_builder.rl.skill_models import load_skill
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import load_records, read_curve
 
-from .conftest import ROOT, TINY, copy_store
-
-
-def settings(store: Path, *overrides: str) -> Settings:
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*TINY, "task_set=pair", f"store={store}", *overrides])
-    return Settings.from_cfg(cfg)
+from .conftest import ROOT, copy_store
+from .conftest import tiny_settings as settings
 
 
 def test_a_paused_run_goes_on_from_its_checkpoint_to_the_budget(tiny_scratch_store, tmp_path) -> None:

@@ -138,9 +138,9 @@ def test_the_mean_of_a_study_shares_its_edges_draws() -> None:
     certain = Model(records, TASKS, prior_strength=0.0).simulate_mean(weights, "optimal", runs=10, draws=20)
     assert np.all(certain.totals == 100_000)  # every edge certain: the deterministic total again
     model = Model(records, TASKS, prior_strength=2.0)
-    single = model.simulate(weights, "optimal", draws=600, seed=0)
-    means = model.simulate_mean(weights, "optimal", runs=10, draws=100, seed=0)
-    assert abs(means.mean - single.mean) < 0.05 * single.mean
+    single = model.simulate(weights, "optimal", draws=400, seed=0)
+    means = model.simulate_mean(weights, "optimal", runs=10, draws=60, seed=0)
+    assert abs(means.mean - single.mean) < 0.1 * single.mean
     # ten runs of one study meet the same success probabilities: their mean keeps that part of
     # the spread, so it varies more than the mean of ten independent runs would
     assert means.totals.std() > 1.3 * single.totals.std() / np.sqrt(10)

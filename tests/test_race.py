@@ -12,9 +12,8 @@ from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
 from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
-from skill_builder.store.files import read_json
 from skill_builder.store.layout import run_dir
-from skill_builder.store.records import RunRecord, load_records, read_record, write_record
+from skill_builder.store.records import RunRecord, load_records, read_curve, write_record
 
 TASKS = ["a", "b", "c"]
 
@@ -152,25 +151,25 @@ def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> 
 
 
 def test_the_online_race_measures_the_tree_and_a_stopped_run_goes_on_later(tiny_scratch_store, tmp_path) -> None:
-    from .conftest import TINY, cli_in_process, copy_store
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.jobs import run_transfer
+    from skill_builder.learn.race import ensure_race
+
+    from .conftest import copy_store, tiny_settings
 
     store = copy_store(tiny_scratch_store, tmp_path / "store")
-    tiny = ["task_set=pair", *TINY, f"store={store}"]
-    result = cli_in_process(*tiny, "evaluation.episodes=1", "matrix_schedule=race", "race.first_rung=2000")
-    assert result.returncode == 0, result.stderr
+    settings = tiny_settings(store)
+    tree = ensure_race(settings, [0], RaceConfig(first_rung=2000))
     records = {r.pair: r for r in load_records(store)[0] if r.base != SCRATCH}
     assert set(records) == {"reach-v3->drawer-close-v3", "drawer-close-v3->reach-v3"}
-    tree = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")["curriculum"]["parent"]
     stopped = [pair for pair, r in records.items() if r.outcome == OUTRUN]
     assert stopped, "no arm was stopped: the test's rungs no longer make the race stop one"
     for pair in stopped:
         base, target = pair.split("->")
-        assert tree[target] != base  # the tree stands on complete runs only
+        assert tree.parent[target] != base  # the tree stands on complete runs only
         assert records[pair].env_steps in (2000, 4000) and "scratch curve" in records[pair].stopped_by
     # a later run that asks for the whole budget carries a stopped run on from its checkpoint
     base, target = stopped[0].split("->")
-    result = cli_in_process("mode=transfer", f"base={base}", f"target={target}", *tiny)
-    assert result.returncode == 0, result.stderr
-    assert "from its checkpoint at" in result.stdout + result.stderr
-    after = read_record(run_dir(store, base, target, 0))
+    after = run_transfer(settings, base, target, 0)
     assert after.outcome != OUTRUN and after.env_steps > records[stopped[0]].env_steps and after.stopped_by is None
+    assert read_curve(run_dir(store, base, target, 0))["env_steps"].is_monotonic_increasing
