@@ -30,6 +30,7 @@ TINY = [
     "transfer.allow_failed_base=true",
     "matrix_seeds=[0]",
     "report_after=false",  # the store report after a continual run: tests/test_library.py checks it once
+    "curriculum.draws=100",  # a continual run's predictive distribution: 100 simulated runs, not 1,000
 ]
 
 
