@@ -30,6 +30,7 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
+from skill_builder.analysis import metrics  # noqa: E402
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.predict import Model  # noqa: E402
@@ -67,6 +68,14 @@ def main() -> None:
         "new transfers": [s for s in totals if s not in args.in_sample and s in scratch_seeds],
         "new": [s for s in totals if s not in scratch_seeds],
     }
+    earlier = [totals[s] / p["mean"] for s in groups["new transfers"]]
+    if len(earlier) > 1:
+        n = max(len(groups["new"]), 10)
+        shift = metrics.detectable_difference(earlier, n)
+        print(
+            f"design: from the spread of the new-transfer seeds' actual / predicted, {n} new seeds detect a "
+            f"mean ratio off 1 by {shift:.2f} or more with 80% power (two-sided 5%)"
+        )
     for name, seeds in groups.items():
         if not seeds:
             continue

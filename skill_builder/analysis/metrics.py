@@ -235,23 +235,33 @@ def paired_ratio_of_means(
     return point, lo, hi, len(x)
 
 
+def detectable_difference(
+    values: Iterable[float], n: int | None = None, power: float = 0.8, alpha: float = 0.05
+) -> float:
+    """The smallest true shift of the mean of `values` that a study of `n` of them (default: as
+    many as there are) detects with `power` at two-sided level `alpha`: (z_{1-alpha/2} + z_power)
+    x sd / sqrt(n), a normal approximation from their spread. NaN with fewer than two values."""
+    x = _finite(values)
+    if len(x) < 2:
+        return float("nan")
+    z = NormalDist().inv_cdf(1 - alpha / 2) + NormalDist().inv_cdf(power)
+    return float(z * np.std(x, ddof=1) / np.sqrt(n if n is not None else len(x)))
+
+
 def detectable_ratio(
     a: dict[Any, float], b: dict[Any, float], power: float = 0.8, alpha: float = 0.05, seeds: int | None = None
 ) -> tuple[float, int]:
     """The largest true ratio mean(a) / mean(b) below 1 that a paired comparison of `seeds` seeds
-    (default: as many as `a` and `b` share) detects with `power` at two-sided level `alpha`, from
-    the spread of the paired differences: 1 - (z_{1-alpha/2} + z_power) x sd(a - b) / (sqrt(n) x
-    mean(b)) (a normal approximation). With it, the number of pairs the spread was measured on;
-    NaN with fewer than two."""
+    (default: as many as `a` and `b` share) detects with `power` at two-sided level `alpha`: 1 -
+    detectable_difference(a - b) / mean(b). With it, the number of pairs the spread was measured
+    on; NaN with fewer than two."""
     keys = sorted(set(a) & set(b))
     x, y = np.array([float(a[k]) for k in keys]), np.array([float(b[k]) for k in keys])
     ok = np.isfinite(x) & np.isfinite(y)
     x, y = x[ok], y[ok]
     if len(x) < 2 or not y.mean():
         return float("nan"), len(x)
-    z = NormalDist().inv_cdf(1 - alpha / 2) + NormalDist().inv_cdf(power)
-    n = seeds if seeds is not None else len(x)
-    return float(1 - z * np.std(x - y, ddof=1) / (np.sqrt(n) * y.mean())), len(x)
+    return 1 - detectable_difference(x - y, seeds, power, alpha) / float(y.mean()), len(x)
 
 
 def coefficient_of_variation(values: np.ndarray) -> Any:
