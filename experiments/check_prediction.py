@@ -73,7 +73,8 @@ def main() -> None:
         n = max(len(groups["new"]), 10)
         shift = metrics.detectable_difference(earlier, n)
         print(
-            f"design: from the spread of the new-transfer seeds' actual / predicted, {n} new seeds detect a "
+            f"design: from the spread of the new-transfer seeds' actual / predicted (sd {np.std(earlier, ddof=1):.2f}), "
+            f"{n} new seeds detect a "
             f"mean ratio off 1 by {shift:.2f} or more with 80% power (two-sided 5%)"
         )
     for name, seeds in groups.items():
