@@ -71,11 +71,10 @@ def main() -> None:
     earlier = [totals[s] / p["mean"] for s in groups["new transfers"]]
     if len(earlier) > 1:
         n = max(len(groups["new"]), 10)
-        shift = metrics.detectable_difference(earlier, n)
+        shift, sd = metrics.detectable_difference(earlier, n), np.std(earlier, ddof=1)
         print(
-            f"design: from the spread of the new-transfer seeds' actual / predicted (sd {np.std(earlier, ddof=1):.2f}), "
-            f"{n} new seeds detect a "
-            f"mean ratio off 1 by {shift:.2f} or more with 80% power (two-sided 5%)"
+            f"design: from the spread of the new-transfer seeds' actual / predicted (sd {sd:.2f}), {n} new "
+            f"seeds detect a mean ratio off 1 by {shift:.2f} or more with 80% power (two-sided 5%)"
         )
     for name, seeds in groups.items():
         if not seeds:
