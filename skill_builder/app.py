@@ -461,7 +461,8 @@ def _store_report(cfg: DictConfig, settings: Any, summary: dict[str, Any]) -> No
 
 def _held_costs(cfg: DictConfig, settings: Any, start: Any) -> tuple[Any, dict[str, Any]]:
     """The weights of a run that holds tasks at step 0 and what they cost to measure: from
-    matrix=PATH as it is, else only the missing runs (held -> new, new -> new, scratch -> new)."""
+    matrix=PATH as it is, else only the missing runs (held -> new, new -> new, scratch -> new;
+    with `matrix_schedule=race`, only those the race asks for)."""
     from skill_builder.learn.library import ensure_missing_costs, planning_costs
     from skill_builder.plan.costs import fill_scratch, read_matrix
 
@@ -478,15 +479,15 @@ def _held_costs(cfg: DictConfig, settings: Any, start: Any) -> tuple[Any, dict[s
         "group": cfg.logger.group or sweep_group(),
         "config": to_container(cfg),
     }
-    info = ensure_missing_costs(
-        settings,
-        start.bases,
-        new,
-        list(cfg.matrix_seeds),
-        transfers=cfg.curriculum.rule != "scratch",
-        tracking=tracking,
-        jobs=int(cfg.jobs),
-    )
+    seeds, jobs, transfers = list(cfg.matrix_seeds), int(cfg.jobs), cfg.curriculum.rule != "scratch"
+    if cfg.matrix_schedule == "race" and transfers:
+        from skill_builder.learn.library import race_missing_costs
+
+        info = race_missing_costs(
+            settings, start.bases, start.held, new, seeds, cfg.race, cfg.curriculum.cost_model, tracking, jobs
+        )
+    else:
+        info = ensure_missing_costs(settings, start.bases, new, seeds, transfers, tracking, jobs)
     print(_savings_line(info))
     return planning_costs(settings, start.bases, start.held, cfg.curriculum.cost_model), info
 
@@ -494,8 +495,9 @@ def _held_costs(cfg: DictConfig, settings: Any, start: Any) -> tuple[Any, dict[s
 def _savings_line(info: dict[str, Any]) -> str:
     if "transfer_runs" not in info:
         return f"costs from {info.get('matrix')}"
+    head = "raced, only what the plan needs" if info.get("schedule") == "race" else "only the missing costs"
     return (
-        f"only the missing costs: {info['transfer_runs']} transfer runs ({info['library_transfer_runs']} from the "
+        f"{head}: {info['transfer_runs']} transfer runs ({info['library_transfer_runs']} from the "
         f"{len(info['library_bases'])} held skill(s), {info['new_transfer_runs']} among the new tasks) and "
         f"{info['scratch_runs']} scratch runs, against {info['transfer_runs_full']} and {info['scratch_runs_full']} "
         f"for the full matrix: {info['transfer_runs_saved']} transfer runs saved "

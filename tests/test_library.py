@@ -119,6 +119,23 @@ def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(so
     assert read_json(root / "summary.json")["totals"] == summary["totals"]
 
 
+def test_a_library_run_with_the_race_measures_only_what_the_race_asks_for(source, tmp_path) -> None:
+    library, _ = make_library(source, tmp_path / "library")
+    store = copy_store(source, tmp_path / "store", tasks=("drawer-close-v3",))
+    args = ["task_set=pair", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}"]
+    result = cli_in_process(*args, "matrix_schedule=race", "race.first_rung=2000")
+    assert result.returncode == 0, result.stderr
+    assert "raced, only what the plan needs: 1 transfer runs (1 from the 1 held skill(s)" in result.stdout
+    summary = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")
+    key = summary["library"]["skills"]["reach-v3"]["key"]
+    record = read_record(run_dir(store, f"reach-v3@{key}", "drawer-close-v3", 0))
+    parent = summary["curriculum"]["parent"]["drawer-close-v3"]
+    # the one candidate races the scratch curve: behind it at the first rung, it stops there and
+    # the plan learns drawer-close from scratch (the tree stands on no stopped run)
+    assert (record.outcome, record.env_steps, parent) == ("outrun", 2000, "scratch")
+    assert record.stopped_by == "behind the scratch curve at 2,000 env steps"
+
+
 def test_a_library_skill_is_the_base_the_plan_gives_it(source, tmp_path) -> None:
     # the matrix says reach -> drawer-close is nearly free: the plan must clone the library's skill
     library, skill_id = make_library(source, tmp_path / "library")

@@ -21,12 +21,13 @@ import hashlib
 import json
 import logging
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from skill_builder.config import RaceConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.learn.jobs import (
@@ -41,6 +42,7 @@ from skill_builder.learn.jobs import (
     transfer_spec,
 )
 from skill_builder.plan.costs import fill_scratch
+from skill_builder.plan.curriculum import plan
 from skill_builder.store.files import file_sha256, read_json, write_json
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import RunRecord
@@ -403,6 +405,72 @@ def ensure_missing_costs(
     }
     _run_all(settings, todo, tracking, jobs, True, len(needed) - len(todo))
     return info
+
+
+def race_missing_costs(
+    settings: Settings,
+    bases: dict[str, LibrarySkill],
+    held: list[str],
+    new: list[str],
+    seeds: list[int],
+    race: RaceConfig,
+    cost_model: str = "expected",
+    tracking: dict[str, Any] | None = None,
+    jobs: int = 1,
+) -> dict[str, Any]:
+    """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
+    new, then a race into each new task among the held skills and the other new tasks, then the
+    planned tree's censored edges to their end. Returns the same counts."""
+    from skill_builder.learn.race import Race, clonable, log_spent, run_races, verify
+
+    scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
+    scratch_todo = _missing(settings, scratch)
+    _run_all(settings, scratch_todo, tracking, jobs, False, len(scratch) - len(scratch_todo))
+    settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
+    by_label = {skill.label: skill for skill in bases.values()}
+
+    def call(s: Settings, base: str, target: str, seed: int, tr: Any) -> tuple[Any, tuple[Any, ...]]:
+        if base in by_label:
+            return _job, (s, "library", by_label[base], target, seed, tr)
+        return _job, (s, "store", base, target, seed, tr)
+
+    def arms(target: str, seed: int) -> list[str]:
+        store = [b for b in new if b != target and clonable(settings, b, seed)]
+        return [skill.label for skill in bases.values()] + store
+
+    def recorded() -> list[tuple[str, str, int]]:
+        candidates = [(b, t, s) for s in seeds for t in new for b in [*by_label, *new] if b != t]
+        return [(b, t, s) for b, t, s in candidates if (run_dir(settings.store, b, t, s) / "record.json").exists()]
+
+    before = len(recorded())
+    races = [Race(t, s, arms(t, s)) for s in seeds[: race.first_seeds] for t in new]
+    run_races(settings, races, race, call, tracking, jobs)
+
+    def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
+        weights = planning_costs(settings, bases, held, cost_model)
+        tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in held})
+        edges = [(bases[b].label if b in bases else b, t) for t, b in tree.parent.items() if t in new and b != SCRATCH]
+        return [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)]
+
+    verify(settings, tree_runs, call, tracking, jobs)
+    log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
+    measured = recorded()
+    full = len(settings.tasks) ** 2 * len(seeds)
+    return {
+        "seeds": list(seeds),
+        "new_tasks": list(new),
+        "library_bases": list(bases),
+        "schedule": "race",
+        "scratch_runs": len(scratch),
+        "scratch_runs_full": len(settings.tasks) * len(seeds),
+        "transfer_runs": len(measured),
+        "library_transfer_runs": sum(b in by_label for b, _, _ in measured),
+        "new_transfer_runs": sum(b not in by_label for b, _, _ in measured),
+        "transfer_runs_full": full,
+        "transfer_runs_saved": full - len(measured),
+        "already_recorded": before,
+        "ran": len(scratch_todo) + len(measured) - before,
+    }
 
 
 def _missing(settings: Settings, jobs: list[tuple[str, Any, str, int]]) -> list[tuple[str, Any, str, int]]:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -49,6 +50,15 @@ class Race:
     stops: dict[str, tuple[int | None, str]] = field(default_factory=dict)  # base -> (steps or None: its end, why)
 
 
+Call = Callable[[Settings, str, str, int, Any], tuple[Callable[..., Any], tuple[Any, ...]]]
+TreeRuns = Callable[[Settings], list[tuple[str, str, int]]]
+
+
+def _store_call(settings: Settings, base: str, target: str, seed: int, tracking: Any) -> tuple[Any, tuple[Any, ...]]:
+    """The job of a transfer from the store's scratch skill of `base`."""
+    return matrix_job, (settings, base, target, seed, tracking)
+
+
 def ensure_race(
     settings: Settings,
     seeds: list[int],
@@ -61,24 +71,48 @@ def ensure_race(
     ensure_matrix(settings, seeds, transfers=False, tracking=tracking, jobs=jobs)
     settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
     races = [
-        Race(t, s, [b for b in settings.tasks if b != t and _clonable(settings, b, s)])
+        Race(t, s, [b for b in settings.tasks if b != t and clonable(settings, b, s)])
         for s in seeds[: race.first_seeds]
         for t in settings.tasks
     ]
-    at = float(race.first_rung)
+    run_races(settings, races, race, _store_call, tracking, jobs)
+
+    def optimal_tree() -> Curriculum:
+        records = planning_records(settings.store)
+        weights = fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
+        return plan(weights, "optimal", tasks=settings.tasks)
+
+    def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
+        edges = [(b, t) for t, b in optimal_tree().parent.items() if b != SCRATCH]
+        return [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)]
+
+    verify(settings, tree_runs, _store_call, tracking, jobs)
+    log_spent(settings, seeds, len(settings.tasks) * (len(settings.tasks) - 1))
+    return optimal_tree()
+
+
+def run_races(
+    settings: Settings, races: list[Race], cfg: RaceConfig, call: Call, tracking: Any = None, jobs: int = 1
+) -> None:
+    """Run every race from rung to rung until none has an arm left (`call` makes an arm's job)."""
+    at = float(cfg.first_rung)
     while any(r.alive for r in races):
-        _advance(settings, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], tracking, jobs)
+        _advance(settings, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], call, tracking, jobs)
         for r in races:
-            _decide(settings, r, int(at), race)
-        _advance(settings, [(b, r.target, r.seed, s) for r in races for b, (s, _) in r.stops.items()], tracking, jobs)
+            _decide(settings, r, int(at), cfg)
+        stops = [(b, r.target, r.seed, steps) for r in races for b, (steps, _) in r.stops.items()]
+        _advance(settings, stops, call, tracking, jobs)
         for r in races:
             _mark_outrun(settings, r)
-        at *= race.factor
-    tree = _verify(settings, seeds, cost_model, tracking, jobs)
+        at *= cfg.factor
+
+
+def log_spent(settings: Settings, seeds: list[int], pairs: int) -> None:
+    """One line: how many transfer runs the race measured, of how many, and their env steps."""
     transfers = [r for r in planning_records(settings.store) if r.base not in (SCRATCH, r.task)]
     stopped = sum(r.outcome == OUTRUN for r in transfers)
-    possible = len(seeds) * len(settings.tasks) * (len(settings.tasks) - 1)
     steps = f"{sum(r.env_steps for r in transfers):,}"
+    possible = len(seeds) * pairs
     log.info(
         "race: %d of %d possible transfer runs measured (%d stopped), %s env steps",
         len(transfers),
@@ -86,17 +120,17 @@ def ensure_race(
         stopped,
         steps,
     )
-    return tree
 
 
-def _advance(settings: Settings, arms: list[tuple[str, str, int, int | None]], tracking: Any, jobs: int) -> None:
+def _advance(
+    settings: Settings, arms: list[tuple[str, str, int, int | None]], call: Call, tracking: Any, jobs: int
+) -> None:
     """Run every (base, target, seed) to its `pause_at` (None: to its end), `jobs` at a time."""
     todo = [a for a in arms if _short_of(settings, *a)]
     if not todo:
         return
     progress = stage_progress(settings, len(todo), len(arms) - len(todo), transfers=True, jobs=jobs)
-    calls = [(matrix_job, (replace(settings, pause_at=p), b, t, s, tracking)) for b, t, s, p in todo]
-    run_jobs(calls, jobs, progress)
+    run_jobs([call(replace(settings, pause_at=p), b, t, s, tracking) for b, t, s, p in todo], jobs, progress)
 
 
 def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: int | None) -> bool:
@@ -156,26 +190,18 @@ def _mark_outrun(settings: Settings, race: Race) -> None:
     race.stops.clear()
 
 
-def _verify(settings: Settings, seeds: list[int], cost_model: str, tracking: Any, jobs: int) -> Curriculum:
-    """Carry on the optimal tree's censored or unmeasured edges until it stands on complete runs."""
+def verify(settings: Settings, tree_runs: TreeRuns, call: Call, tracking: Any = None, jobs: int = 1) -> None:
+    """Carry on the runs the tree stands on (`tree_runs`: (base as recorded, target, seed) of its
+    edges) that are censored or missing, planning again after each round, until none is."""
     while True:
-        records = planning_records(settings.store)
-        weights = fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
-        tree = plan(weights, "optimal", tasks=settings.tasks)
-        todo = [
-            (b, t, s, None)
-            for t, b in tree.parent.items()
-            if b != SCRATCH
-            for s in seeds
-            if _clonable(settings, b, s) and _censored(settings, b, t, s)
-        ]
+        todo = [(b, t, s, None) for b, t, s in tree_runs(settings) if _censored(settings, b, t, s)]
         if not todo:
-            return tree
+            return
         log.info("the race's tree needs %d more run(s) measured to their end: %s", len(todo), todo)
-        _advance(settings, todo, tracking, jobs)
+        _advance(settings, todo, call, tracking, jobs)
 
 
-def _clonable(settings: Settings, base: str, seed: int) -> bool:
+def clonable(settings: Settings, base: str, seed: int) -> bool:
     """A base skill the transfers may clone (one that reached the threshold, unless allowed)."""
     return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
 
