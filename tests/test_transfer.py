@@ -204,6 +204,12 @@ def test_diagonal_transfer_trains_at_least_one_iteration(trained_store) -> None:
     assert record.env_steps >= record.warmup_steps + 1000  # one full rollout of 2 envs x 500 steps
 
 
+def _reach_into_drawer_close(store, seed: int, *overrides: str):
+    """mode=transfer of reach-v3's seed-0 skill into drawer-close-v3 as transfer seed `seed`."""
+    args = ["mode=transfer", "base=reach-v3", "target=drawer-close-v3", *TINY, f"seed={seed}", "transfer.base_seed=0"]
+    return cli_in_process(*args, *overrides, f"store={store}")
+
+
 def test_forced_rejection_is_recorded(trained_store) -> None:
     # replace drawer-close's scratch curve by one no transfer can keep up with
     directory = run_dir(trained_store, "scratch", "drawer-close-v3", 1)
@@ -211,16 +217,8 @@ def test_forced_rejection_is_recorded(trained_store) -> None:
     record.seed = 1
     fake = pd.DataFrame({"env_steps": [1000, 2000], "episodes": [100, 200], "mean_return": [1e9, 1e9]})
     write_record(directory, record, fake)
-    result = cli_in_process(
-        "mode=transfer",
-        "base=reach-v3",
-        "target=drawer-close-v3",
-        *TINY,
-        "seed=2",
-        "transfer.base_seed=0",
-        "transfer.rejection_rule=paper",
-        "transfer.rejection_patience=2",
-        f"store={trained_store}",
+    result = _reach_into_drawer_close(
+        trained_store, 2, "transfer.rejection_rule=paper", "transfer.rejection_patience=2"
     )
     assert result.returncode == 0, result.stderr
     rejected = read_record(run_dir(trained_store, "reach-v3", "drawer-close-v3", 2))
@@ -239,17 +237,7 @@ def test_expected_rule_rejects_a_transfer_that_cannot_catch_up(trained_store, tm
     for seed in (0, 1):
         record.seed = seed
         write_record(run_dir(store, "scratch", "drawer-close-v3", seed), record, fake)
-    result = cli_in_process(
-        "mode=transfer",
-        "base=reach-v3",
-        "target=drawer-close-v3",
-        *TINY,
-        "seed=3",
-        "transfer.base_seed=0",
-        "transfer.rejection_rule=expected",
-        "transfer.rejection_patience=2",
-        f"store={store}",
-    )
+    result = _reach_into_drawer_close(store, 3, "transfer.rejection_rule=expected", "transfer.rejection_patience=2")
     assert result.returncode == 0, result.stderr
     rejected = read_record(run_dir(store, "reach-v3", "drawer-close-v3", 3))
     assert rejected.outcome == "rejected" and rejected.rejection["rule"] == "expected"
@@ -273,16 +261,7 @@ def test_missing_scratch_record_is_a_clear_error(trained_store) -> None:
 
 def test_failed_base_is_refused_unless_allowed(trained_store) -> None:
     before = snapshot(trained_store)
-    result = cli_in_process(
-        "mode=transfer",
-        "base=reach-v3",
-        "target=drawer-close-v3",
-        *TINY,
-        "seed=3",
-        "transfer.base_seed=0",
-        "transfer.allow_failed_base=false",
-        f"store={trained_store}",
-    )
+    result = _reach_into_drawer_close(trained_store, 3, "transfer.allow_failed_base=false")
     assert result.returncode == 2
     assert "never reached the threshold" in result.stderr and "allow_failed_base" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and snapshot(trained_store) == before

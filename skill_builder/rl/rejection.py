@@ -63,6 +63,17 @@ class Reference:
         return pd.DataFrame({"env_steps": self.steps, "mean_return": self.mean_return, "episodes": self.episodes})
 
 
+def _tally(rule: Any, below: bool, step: int) -> bool:
+    """Count one check of `rule` (below or not); True, and the step kept, once it has been below
+    for `patience` checks in a row."""
+    rule.checks += 1
+    rule.below = rule.below + 1 if below else 0
+    if rule.below >= rule.patience:
+        rule.rejected_at = int(step)
+        return True
+    return False
+
+
 @dataclass
 class RejectionRule:
     """Reject when the transfer stays below (1 - margin) x the shifted reference for
@@ -87,13 +98,8 @@ class RejectionRule:
         ref, episodes = self.reference.at(step - self.offset)
         if episodes < self.window:
             return False
-        self.checks += 1
-        self.below = self.below + 1 if value < (1 - self.margin) * ref else 0
         self.last = {"step": int(step), "value": float(value), "reference": ref, "reference_step": step - self.offset}
-        if self.below >= self.patience:
-            self.rejected_at = int(step)
-            return True
-        return False
+        return _tally(self, value < (1 - self.margin) * ref, step)
 
     def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         """Continue from a checkpoint's `state` (this rule needs no curve `rows`)."""
@@ -188,14 +194,9 @@ class ExpectedCostRule:
         if expected is None:
             return False
         limit = self.seeds.cost
-        self.checks += 1
-        self.below = self.below + 1 if expected > limit else 0
         finite = expected if math.isfinite(expected) else None  # None: no progress
         self.last = {"step": int(step), "value": float(value), "expected_remaining": finite, "limit": limit}
-        if self.below >= self.patience:
-            self.rejected_at = int(step)
-            return True
-        return False
+        return _tally(self, expected > limit, step)
 
     def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         """Continue from a checkpoint's `state`, the history rebuilt from the curve's `rows`."""
