@@ -61,6 +61,7 @@ def main() -> None:
     runs = args.runs if args.runs is not None else [args.store, args.store / "out_of_sample"]
     summaries = [s for store in runs if store.exists() for s in load_summaries(store, args.rule)]
     totals = {s["seed"]: s["totals"]["env_steps"] for s in summaries}
+    planned = {s["seed"]: s["totals"].get("predicted") for s in summaries}
     unfinished = sorted(s["seed"] for s in summaries if s["totals"].get("all_reached") is False)
     scratch_seeds = {r.seed for r in records if r.base == SCRATCH}
     groups = {
@@ -83,9 +84,12 @@ def main() -> None:
         v = [totals[s] for s in seeds]
         in90 = sum(p["lo90"] <= x <= p["hi90"] for x in v)
         in50 = sum(p["lo50"] <= x <= p["hi50"] for x in v)
+        lo, hi = metrics.interval([x / p["mean"] for x in v])
+        point = [totals[s] / planned[s] for s in seeds if planned.get(s)]
         print(
             f"{name} seeds {seeds}: in the 90% interval {in90}/{len(v)}, in the 50% {in50}/{len(v)}, "
-            f"mean actual / predicted mean {np.mean(v) / p['mean']:.2f}"
+            f"mean actual / predicted mean {np.mean(v) / p['mean']:.2f} [{lo:.2f}, {hi:.2f}] (95% bootstrap); "
+            f"actual / the plan's point estimate {np.mean(point):.2f}"
         )
         print("  " + ", ".join(f"{s}: {totals[s]:,.0f} ({totals[s] / p['mean']:.2f})" for s in seeds))
         if name == "new" and len(v) > 1:
@@ -94,8 +98,24 @@ def main() -> None:
             inside = "inside" if lo <= np.mean(v) <= hi else "outside"
             band = f"[{lo:,.0f}, {hi:,.0f}]"
             print(f"  their mean {np.mean(v):,.0f}: {inside} the 90% interval of a mean of {len(v)} runs {band}")
+    for name in ("new transfers", "new"):
+        print(
+            f"{name} seeds, transfer attempts by edge: {_attempts([s for s in summaries if s['seed'] in groups[name]])}"
+        )
     if unfinished:
         print(f"seeds that did not learn every task (totals used as they are): {unfinished}")
+
+
+def _attempts(summaries: list[dict]) -> str:
+    """Every transfer attempt of these continual runs, counted by edge and outcome."""
+    counts: dict[str, dict[str, int]] = {}
+    for s in summaries:
+        for task, info in s["per_task"].items():
+            for a in info["attempts"]:
+                if a["base"] not in (SCRATCH, "library"):
+                    edge = counts.setdefault(f"{a['base']} -> {task}", {})
+                    edge[a["outcome"]] = edge.get(a["outcome"], 0) + 1
+    return "; ".join(f"{e}: " + ", ".join(f"{n} {o}" for o, n in sorted(c.items())) for e, c in sorted(counts.items()))
 
 
 if __name__ == "__main__":
