@@ -76,11 +76,12 @@ def transfers(store: Path) -> list[Transfer]:
 
 
 def unique(runs: list[Transfer]) -> list[Transfer]:
-    """One of each run (a continual attempt that replays a matrix run has its very curve)."""
+    """One of each run: runs are deterministic, so a continual attempt that replays a matrix run,
+    or a store that links another's runs, holds the very same run (same settings, same result)."""
     seen, out = set(), []
     for t in runs:
         r = t.record
-        key = (str(t.store), r.base, r.task, r.seed, r.base_seed, r.config_hash)
+        key = (r.base, r.task, r.seed, r.base_seed, r.config_hash, r.env_steps, r.cost, r.outcome)
         if key not in seen:
             seen.add(key)
             out.append(t)
