@@ -731,8 +731,8 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             sys.exit(f"the demo failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
-        summaries = list(Path(tmp, "store").glob("continual/*/seed*/summary.json"))
-        totals = json.loads(summaries[0].read_text())["totals"] if summaries else {}
+        summaries = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("continual/*/seed*/summary.json")]
+        totals = summaries[0]["totals"] if summaries else {}
         records = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("runs/*/seed*/record.json")]
         runs = len(records)
         transfers = [r for r in records if r["base"] not in ("scratch", r["task"])]
@@ -748,7 +748,7 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         "transfer_env_steps": sum(r["env_steps"] for r in transfers),
         "transfers_outrun": outrun,
         "continual_env_steps": totals.get("env_steps"),
-        "continual_order": json.loads(summaries[0].read_text())["order"] if summaries else None,
+        "continual_order": summaries[0]["order"] if summaries else None,
     }
     path = out.with_name("demo.json")
     path.parent.mkdir(parents=True, exist_ok=True)
