@@ -144,3 +144,20 @@ def test_the_mean_of_a_study_shares_its_edges_draws() -> None:
     # ten runs of one study meet the same success probabilities: their mean keeps that part of
     # the spread, so it varies more than the mean of ten independent runs would
     assert means.totals.std() > 1.3 * single.totals.std() / np.sqrt(10)
+
+
+def test_an_edge_that_never_succeeded_is_avoided_by_the_simulated_tree() -> None:
+    # the weights say a -> b is cheap (a stale or hand-made matrix); the records say it failed
+    # 3 of 3 times: with no prior (p = 0 exactly) every simulated attempt fails, pays its 5k and
+    # falls back to scratch, so the simulated cheapest tree learns b from scratch
+    records = [run("scratch", "a", 100_000, 100_000), run("scratch", "b", 100_000, 100_000)]
+    records += [run("a", "b", None, 5_000, s) for s in range(3)]
+    tasks = ["a", "b"]
+    weights = pd.DataFrame({"a": [100_000.0, np.nan, np.nan], "b": [100_000.0, 10_000.0, np.nan]})
+    weights.index = ["scratch", "a", "b"]
+    assert plan(weights, "optimal", tasks=tasks).parent == {"a": "scratch", "b": "a"}
+    model = Model(records, tasks, prior_strength=0.0)
+    ranked = model.cheapest(weights, draws=50)
+    assert ranked[0][0].parent == {"a": "scratch", "b": "scratch"} and ranked[0][1].mean == 200_000
+    edmonds = model.simulate(weights, "optimal", draws=50)
+    assert np.all(edmonds.totals == 100_000 + 5_000 + 100_000)
