@@ -139,6 +139,22 @@ def test_a_rung_halves_the_race_and_drops_arms_behind_scratch(tmp_path) -> None:
     assert race.alive == [] and race.stops["c"][1] == "behind the scratch curve at 20,000 env steps"
 
 
+def test_a_resumed_race_takes_the_same_decision_on_the_arms_it_stopped(tmp_path) -> None:
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.race import Race, _decide, _mark_outrun
+
+    settings = SimpleNamespace(store=tmp_path)
+    for base, success in {"a": [0.0, 0.5], "b": [0.1, 0.3], "c": [0.0, 0.1], "e": [0.0, 0.0]}.items():
+        _write_arm(tmp_path, base, "d", success)
+    first = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, first, 20_000, RaceConfig(vs_scratch=False))
+    stopped = dict(first.stops)
+    _mark_outrun(settings, first)  # c and e are now outrun, as a killed race leaves them
+    again = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, again, 20_000, RaceConfig(vs_scratch=False))
+    assert again.alive == first.alive == ["a", "b"] and again.stops == stopped
+
+
 def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> None:
     from skill_builder.config import RaceConfig
     from skill_builder.learn.race import Race, _decide
