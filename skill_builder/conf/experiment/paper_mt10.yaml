@@ -16,3 +16,5 @@ logger:
   group: paper_mt10
 evaluation:
   episodes: 50
+race:
+  first_rung: 600000  # with matrix_schedule=race: 5% of the budget, as 25k is of study v2's 500k
