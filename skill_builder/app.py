@@ -320,8 +320,7 @@ def mode_continual(cfg: DictConfig) -> None:
     plan_seed = cfg.curriculum.seed if cfg.curriculum.seed is not None else cfg.seed
     evaluation = OmegaConf.to_object(cfg.evaluation)
     root = continual_dir(settings.store, rule, cfg.seed)
-    first = _simulated_first(cfg, settings, costs, start, plan_seed)
-    prediction = _continual_prediction(cfg, settings, costs, start, plan_seed, first)
+    first, prediction = _first_tree_and_prediction(cfg, settings, costs, start, plan_seed)
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(
@@ -353,41 +352,32 @@ def mode_continual(cfg: DictConfig) -> None:
         _store_report(cfg, settings, summary)
 
 
-def _simulated_first(cfg: DictConfig, settings: Any, costs: Any, start: Any, seed: int) -> Any:
-    """With `curriculum.planner=simulated`, the first tree: the candidate the simulated learner
-    pays least on (plan.predict.Model.cheapest, on the store's records); None otherwise, and for
-    a run that already holds learned tasks (a library or an extension: Edmonds plans around them)."""
-    if cfg.curriculum.planner != "simulated" or costs is None:
-        return None
-    if cfg.matrix:
+def _first_tree_and_prediction(
+    cfg: DictConfig, settings: Any, costs: Any, start: Any, seed: int
+) -> tuple[Any, dict[str, Any] | None]:
+    """The run's first tree (None: the rule's plan) and the predictive distribution of its total
+    (plan.predict, `curriculum.draws` simulated runs on the store's records; None with draws=0, on
+    matrix=PATH, or for a run that holds learned tasks: the simulation starts from an empty
+    library). With `curriculum.planner=simulated` the first tree is the candidate the simulated
+    learner pays least on (Model.cheapest), and its simulation is the prediction."""
+    simulated = cfg.curriculum.planner == "simulated" and costs is not None
+    if simulated and cfg.matrix:
         raise UserError("curriculum.planner=simulated plans on the store's records, not on matrix=PATH; drop one")
-    if start.learned:
+    if simulated and start.learned:
         log.info("planner=simulated: this run holds learned tasks, so Edmonds plans its first tree")
-        return None
-    from skill_builder.plan.predict import Model
-    from skill_builder.store.records import planning_records
-
-    model = Model(planning_records(settings.store), list(settings.tasks), cfg.curriculum.prior_strength)
-    (best, prediction), *_ = model.cheapest(costs, cfg.curriculum.draws, seed)
-    log.info("planner=simulated: first tree %s (simulated mean %s)", best.parent, f"{prediction.mean:,.0f}")
-    return best
-
-
-def _continual_prediction(
-    cfg: DictConfig, settings: Any, costs: Any, start: Any, seed: int, first: Any
-) -> dict[str, Any] | None:
-    """The predictive distribution of this run's total (plan.predict, `curriculum.draws` simulated
-    runs of its rule on the store's records); None with draws=0, on matrix=PATH (no records), or
-    for a run that holds learned tasks (the simulation starts from an empty library)."""
     if costs is None or cfg.matrix or start.learned or cfg.curriculum.draws <= 0:
-        return None
+        return None, None
     from skill_builder.plan.predict import Model
     from skill_builder.store.records import planning_records
 
     model = Model(planning_records(settings.store), list(settings.tasks), cfg.curriculum.prior_strength)
-    rule, draws = cfg.curriculum.rule, cfg.curriculum.draws
-    prediction = model.simulate(costs, rule, draws, seed=seed, first=first).to_dict()
-    return {**prediction, "prior_strength": cfg.curriculum.prior_strength}
+    first, draws = None, cfg.curriculum.draws
+    if simulated:
+        (first, prediction), *_ = model.cheapest(costs, draws, seed)
+        log.info("planner=simulated: first tree %s (simulated mean %s)", first.parent, f"{prediction.mean:,.0f}")
+    else:
+        prediction = model.simulate(costs, cfg.curriculum.rule, draws, seed=seed)
+    return first, {**prediction.to_dict(), "prior_strength": cfg.curriculum.prior_strength}
 
 
 def _print_start(settings: Any, start: Any) -> None:

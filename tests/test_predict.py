@@ -107,7 +107,7 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
     Edmonds's (the store of the test above, on two MT10 tasks)."""
     from hydra import compose, initialize_config_dir
 
-    from skill_builder.app import _simulated_first, planning_weights
+    from skill_builder.app import _first_tree_and_prediction, planning_weights
     from skill_builder.config import CONF_DIR, register
     from skill_builder.learn.continual import Start
     from skill_builder.learn.jobs import Settings
@@ -126,10 +126,11 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
         cfg = compose(config_name="config", overrides=overrides)
     weights = planning_weights(cfg, planning_records(store), [a, b])
     assert plan(weights, "optimal", tasks=[a, b]).parent == {a: "scratch", b: a}
-    first = _simulated_first(cfg, Settings.from_cfg(cfg), weights, Start(), seed=0)
+    first, prediction = _first_tree_and_prediction(cfg, Settings.from_cfg(cfg), weights, Start(), seed=0)
     assert first.parent == {a: "scratch", b: "scratch"}
+    assert prediction["draws"] == 400  # the prediction is the chosen tree's simulation
     held = Start(learned={a: "scratch"})  # a run that holds learned tasks: Edmonds plans around them
-    assert _simulated_first(cfg, Settings.from_cfg(cfg), weights, held, seed=0) is None
+    assert _first_tree_and_prediction(cfg, Settings.from_cfg(cfg), weights, held, seed=0) == (None, None)
 
 
 def test_the_mean_of_a_study_shares_its_edges_draws() -> None:
