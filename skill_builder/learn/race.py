@@ -33,11 +33,17 @@ from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.plan.race import curve_signal, mean_signal
 from skill_builder.store.layout import run_dir, scratch_dirs
-from skill_builder.store.records import OUTRUN, RunRecord, planning_records, read_curve, read_record, write_record
+from skill_builder.store.records import (
+    OUTRUN,
+    RunRecord,
+    goes_on,
+    planning_records,
+    read_curve,
+    read_record,
+    write_record,
+)
 
 log = logging.getLogger(__name__)
-
-Arm = tuple[str, str, int]  # (base, target, seed)
 
 
 @dataclass
@@ -136,10 +142,7 @@ def _advance(
 def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: int | None) -> bool:
     """The run has no record yet, or is stopped (paused, outrun) short of `pause_at`."""
     folder = run_dir(settings.store, base, target, seed)
-    if not (folder / "record.json").exists():
-        return True
-    r = read_record(folder)
-    return r.outcome in ("paused", OUTRUN) and (pause_at is None or r.env_steps < pause_at)
+    return not (folder / "record.json").exists() or goes_on(read_record(folder), pause_at)
 
 
 def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
