@@ -100,7 +100,7 @@ def decide(t: Transfer, rule: str, patience: int, cache: dict) -> int | None:
         defaults = TransferConfig()
         checker = RejectionRule(reference, offset, window, defaults.rejection_margin, patience)
     else:
-        checker = ExpectedCostRule(seeds, offset, window, patience)
+        checker = ExpectedCostRule(seeds, offset, patience)
     end = r.cost if r.cost is not None else r.env_steps
     return replay(checker, t.curve[t.curve["env_steps"] <= end]).rejected_at
 

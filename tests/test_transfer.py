@@ -129,35 +129,35 @@ def _linear_seeds() -> ScratchSeeds:
 def test_expected_rule_prices_the_remaining_steps_at_the_transfer_pace() -> None:
     seeds = _linear_seeds()
     assert seeds.cost == 120_000 and seeds.position(30).tolist() == [30_000, 30_000]
-    rule = ExpectedCostRule(seeds, offset=20_000, window=1, patience=1)
+    rule = ExpectedCostRule(seeds, offset=20_000, patience=1)
     # jumped to return 40 and climbs at half the scratch pace: at 40k it moved 10 in 20k steps
     for step in range(20_000, 40_001, 1000):
         rule.check(step, 40 + (step - 20_000) / 2000, window_full=True)
     # 50 on the scratch curves leaves (100k + 140k) / 2 - 50k = 70k at scratch pace, 140k at its own
     assert rule.last["expected_remaining"] == pytest.approx(140_000) and rule.rejected_at == 40_000
     # at the scratch pace from the same jumpstart it is carried on (70k < 120k)
-    rule = replay(ExpectedCostRule(seeds, offset=20_000, window=1, patience=1), _curve(list(range(40, 61)), 1000))
+    rule = replay(ExpectedCostRule(seeds, offset=20_000, patience=1), _curve(list(range(40, 61)), 1000))
     assert rule.rejected_at is None and rule.last["expected_remaining"] == pytest.approx(60_000)
 
 
 def test_expected_rule_gives_up_a_stalled_transfer_after_its_patience() -> None:
     flat = _curve([40.0] * 30, every=1000)  # no progress at all
-    rule = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=3), flat)
+    rule = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, patience=3), flat)
     # the first check is at 11k (the history covers 10k back from there); patience 3 rejects at 13k
     assert rule.rejected_at == 13_000 and rule.checks == 3 and rule.last["expected_remaining"] is None
     # past every scratch seed's threshold return, nothing is left to pay: carried on however slow
-    done = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=1), _curve([150.0] * 30, 1000))
+    done = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, patience=1), _curve([150.0] * 30, 1000))
     assert done.rejected_at is None and done.last["expected_remaining"] == 0
 
 
 def test_expected_rule_resumes_from_its_checkpoint_state() -> None:
     returns = [40 + i / 4 for i in range(60)]  # a quarter of the scratch pace: rejected at some point
-    whole = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2), _curve(returns, 1000))
+    whole = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, patience=2), _curve(returns, 1000))
     assert whole.rejected_at is not None
     # paused at 11k, one check below so far: the resumed rule still needs the history before it
-    first = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2), _curve(returns[:11], 1000))
+    first = replay(ExpectedCostRule(_linear_seeds(), offset=10_000, patience=2), _curve(returns[:11], 1000))
     assert first.rejected_at is None and first.below == 1
-    resumed = ExpectedCostRule(_linear_seeds(), offset=10_000, window=1, patience=2)
+    resumed = ExpectedCostRule(_linear_seeds(), offset=10_000, patience=2)
     resumed.restore(first.summary(), _curve(returns[:11], 1000).to_dict("records"))
     rest = _curve(returns, 1000).iloc[11:]
     assert replay(resumed, rest).rejected_at == whole.rejected_at and resumed.checks == whole.checks

@@ -20,6 +20,7 @@ take `check` calls the same way; plain data only: the SB3 callback is a thin ada
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -161,7 +162,6 @@ class ExpectedCostRule:
 
     seeds: ScratchSeeds
     offset: int  # the look-back over which the transfer's pace is measured
-    window: int
     patience: int
     checks: int = 0
     below: int = 0
@@ -172,16 +172,26 @@ class ExpectedCostRule:
     def expected_remaining(self, step: int, value: float) -> float | None:
         """The steps the transfer is expected to still need at `step` with mean return `value`;
         None before its history covers `offset` steps back."""
-        if not self.history or self.history[0][0] > step - self.offset:
+        back = step - self.offset
+        if not self.history or self.history[0][0] > back:
             return None
-        steps, values = np.array(self.history).T
-        then = float(np.interp(step - self.offset, steps, values))
+        then = self._value_at(back)
         now_pos, then_pos = self.seeds.position(value), self.seeds.position(then)
         remaining = float(np.mean(self.seeds.costs - now_pos))
         moved = float(np.mean(now_pos) - np.mean(then_pos))
         if remaining <= 0:
             return 0.0
         return math.inf if moved <= 0 else remaining * self.offset / moved
+
+    def _value_at(self, step: float) -> float:
+        """The transfer's mean return at `step` (>= its first check), linearly interpolated
+        between its checks and held after the last; a bisection, as a check runs every few
+        hundred env steps of a run of millions."""
+        i = bisect.bisect_right(self.history, step, key=lambda h: h[0])
+        if i == len(self.history):
+            return self.history[-1][1]
+        (s0, v0), (s1, v1) = self.history[i - 1], self.history[i]
+        return v0 + (v1 - v0) * (step - s0) / (s1 - s0)
 
     def check(self, step: int, value: float, window_full: bool) -> bool:
         """True when the transfer is rejected at this check."""

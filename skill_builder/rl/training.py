@@ -488,9 +488,7 @@ def _rejection_rule(spec: RunSpec) -> Rule | None:
     if tr.rejection_rule == "expected":
         if spec.scratch_seeds is None:
             return None
-        return ExpectedCostRule(
-            spec.scratch_seeds, budget.rejection_offset, budget.success_window, tr.rejection_patience
-        )
+        return ExpectedCostRule(spec.scratch_seeds, budget.rejection_offset, tr.rejection_patience)
     if spec.scratch_reference is None:
         return None
     offset, window = budget.rejection_offset, budget.success_window
