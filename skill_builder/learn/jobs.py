@@ -236,13 +236,15 @@ def transfer_spec(
     **extra: Any,
 ) -> RunSpec:
     """The one setup of a transfer of `skill` (recorded as base `base`) into `target`: the
-    target's scratch reference for the rejection rule (an error without one), the random
+    target's scratch curve or seeds for the rejection rule (an error without them), the random
     policy's return, the cap and the stop-cap; `extra` sets the other RunSpec fields."""
     reference = seeds = None
-    if settings.transfer.rejection:
-        reference = scratch_curve(settings.store, target)
-        seeds = scratch_seeds(settings.store, target, settings.budget.threshold)
-        if reference is None or seeds is None:
+    if settings.transfer.rejection:  # the one input the chosen rule reads
+        if settings.transfer.rejection_rule == "expected":
+            seeds = scratch_seeds(settings.store, target, settings.budget.threshold)
+        else:
+            reference = scratch_curve(settings.store, target)
+        if reference is None and seeds is None:
             raise UserError(
                 f"no from-scratch record for target '{target}' in {settings.store} (the rejection rule "
                 f"needs its curve); run: python -m skill_builder mode=train task={target} "

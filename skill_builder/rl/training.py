@@ -65,7 +65,7 @@ class RunSpec:
     transfer: TransferConfig = field(default_factory=TransferConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     base_seed: int | None = None  # the seed of the base skill (transfers)
-    scratch_reference: Reference | None = None  # the target's from-scratch curve, for rejection
+    scratch_reference: Reference | None = None  # the target's from-scratch curve, for the paper rule
     scratch_seeds: ScratchSeeds | None = None  # its seeds' curves and costs, for the expected-cost rule
     random_return: float | None = None  # a uniformly random policy's mean return on the task
     cap_steps: int | None = None  # stop a transfer here unless it reached the threshold (`capped`)
