@@ -68,3 +68,18 @@ def test_the_ladder_keeps_the_better_half_and_each_tasks_best_then_one_preset(tm
                 _run(every[preset], task, seed, runs[preset][task][0] or (600_000 if learned else None), RUNGS[1], 0.2)
     rungs = calibrate.ladder(every, RUNGS, seeds=2)
     assert rungs[2] == calibrate.Rung(RUNGS[2], ("rollout10k",), (0, 1, 2))  # one preset, a third seed
+
+
+def test_the_mt10_preset_is_the_calibrated_one_and_its_records_serve_it(tmp_path) -> None:
+    """`ppo=mt10` is `rollout10k` unchanged: same config hash, so the committed calibration
+    records are its records (a store with ppo=mt10 budget=calibrate reuses them)."""
+    from skill_builder.rl.training import config_hash
+    from skill_builder.store.records import read_record
+
+    def hash_of(preset: str) -> str:
+        s = calibrate.settings_for(preset, "mt10", tmp_path)
+        return config_hash(s.ppo, s.budget, s.env)
+
+    assert hash_of("mt10") == hash_of("rollout10k") != hash_of("default")
+    committed = read_record(ROOT / "results/calibration/rollout10k/runs/scratch__reach-v3/seed0")
+    assert committed.config_hash == hash_of("mt10")

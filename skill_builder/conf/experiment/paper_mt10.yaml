@@ -4,7 +4,7 @@
 defaults:
   - override /task_set: mt10
   - override /budget: paper
-  - override /ppo: default
+  - override /ppo: mt10  # the calibrated preset: learns all ten tasks (docs/calibration.md)
 
 store: ${sb_root:}/results/paper_mt10
 matrix_seeds: [0, 1, 2]
