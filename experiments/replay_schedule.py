@@ -1,17 +1,18 @@
 """Replay the race (skill_builder/plan/race.py) on the committed transfer curves of every store.
 
-    python experiments/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--stores ...]
+    python experiments/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--gain 0 0.02]
 
 Per store and setting (seeds raced first; margin; the halving's first rung, 0 = no halving, its
-signal an arm's success rate, then its mean return, at the rung; and whether an arm below the
-target's scratch curve at a rung stops too): the share of the full matrix's transfer env steps
-the race spends (both counted to the threshold, as the plan needs them; the scratch runs every
-plan needs are left out of both), how many tree edges the verification carried on, whether the
-race's optimal tree is the full matrix's, its regret (the tree's expected total on the full
-matrix over the optimum's, minus 1) and the rank correlation of the edge weights per target. Runs
-are deterministic, so the replay is what the race would have measured. Writes the table to `--out` (markdown) as well,
-and the trade-off over every store (mean share of the steps against the worst regret, per
-setting) into docs/race.md.
+signal an arm's success rate, then its mean return, at the rung; whether an arm below the
+target's scratch curve at a rung stops too; and where the seeds not raced go: every seed of the
+tree's edges, or the posterior rule, plan.race.SeedRule, at a least expected gain): the share of the
+full matrix's transfer env steps the race spends (both counted to the threshold, as the plan
+needs them; the scratch runs every plan needs are left out of both), how many edges were carried
+on past the race, whether the race's optimal tree is the full matrix's, its regret (the tree's
+expected total on the full matrix over the optimum's, minus 1) and the rank correlation of the
+edge weights per target. Runs are deterministic, so the replay is what the race would have
+measured. Writes the table to `--out` (markdown) as well, and the trade-off over every store
+(mean share of the steps against the worst regret, per setting) into docs/race.md.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from skill_builder.plan.costs import edge_costs, fill_scratch  # noqa: E402
 from skill_builder.plan.curriculum import Curriculum, plan  # noqa: E402
 from skill_builder.plan.race import (  # noqa: E402
     Halving,
+    SeedRule,
     Signal,
     curve_signal,
     full_spent,
@@ -83,17 +85,26 @@ def store_signals(store: Path) -> tuple[Signal, object]:
     return signal, scratch
 
 
+Setting = tuple[int | None, float, int, bool, float | None]
+
+
 def settings(
-    first_seeds: list[int | None], margins: list[float], rungs: list[int]
-) -> list[tuple[int | None, float, int, bool]]:
-    """(first seeds, margin, the halving's first rung, against scratch): without halving, the
-    scratch arm does not apply."""
+    first_seeds: list[int | None], margins: list[float], rungs: list[int], gains: list[float | None]
+) -> list[Setting]:
+    """(first seeds, margin, the halving's first rung, against scratch, extra seeds): without
+    halving, the scratch arm does not apply; extra seeds None = every seed of the tree's edges, a
+    number = the posterior rule at that least gain (only where some seeds are not raced)."""
     return [
-        (s, m, f, vs) for s in first_seeds for m in margins for f in rungs for vs in ((False, True) if f else (False,))
+        (s, m, f, vs, c)
+        for s in first_seeds
+        for m in margins
+        for f in rungs
+        for vs in ((False, True) if f else (False,))
+        for c in (gains if s is not None else [None])
     ]
 
 
-def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -> list[dict[str, object]]:
+def replay_store(store: Path, grid: list[Setting]) -> list[dict[str, object]]:
     """One row per setting of `grid` for `store`."""
     records, _ = load_records(store)
     tasks = sorted({r.task for r in records if r.base != SCRATCH} | {r.base for r in records if r.base != SCRATCH})
@@ -106,9 +117,10 @@ def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -
 
     signal, scratch = store_signals(store)
     rows = []
-    for seeds, margin, first, vs_scratch in grid:
+    for seeds, margin, first, vs_scratch, gain in grid:
         halving = Halving(signal, first, scratch=scratch if vs_scratch else None) if first else None
-        result = run_race(records, tasks, margin, tree_edges, seeds, halving)
+        rule = None if gain is None else (SeedRule(min_gain=gain), lambda recs: weights(recs, tasks))
+        result = run_race(records, tasks, margin, tree_edges, seeds, halving, rule)
         race_w = weights(result.records, tasks)
         tree = plan(race_w, "optimal", tasks=tasks)
         rows.append(
@@ -118,6 +130,7 @@ def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -
                 "margin": margin,
                 "halving": first,
                 "vs_scratch": vs_scratch,
+                "extra": "tree" if gain is None else f"gain>={gain:.1%}",
                 "spent": result.spent,
                 "full": full,
                 "share": result.spent / full if full else math.nan,
@@ -132,14 +145,14 @@ def replay_store(store: Path, grid: list[tuple[int | None, float, int, bool]]) -
 
 def markdown(rows: list[dict[str, object]]) -> str:
     lines = [
-        "| store | first seeds | margin | halving from | vs scratch | env steps (race / full) | share "
-        "| edges verified | same tree | regret | rank corr. |",
-        "|---|---:|---:|---:|---|---:|---:|---:|---|---:|---:|",
+        "| store | first seeds | margin | halving from | vs scratch | extra seeds | env steps (race / full) | share "
+        "| edges carried on | same tree | regret | rank corr. |",
+        "|---|---:|---:|---:|---|---|---:|---:|---:|---|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['store']} | {r['first_seeds']} | {r['margin']:g} | {_rung(r['halving'])} "
-            f"| {'yes' if r['vs_scratch'] else 'no'} | {r['spent']:,} / {r['full']:,} "
+            f"| {'yes' if r['vs_scratch'] else 'no'} | {r['extra']} | {r['spent']:,} / {r['full']:,} "
             f"| {r['share']:.0%} | "
             f"{r['verified_edges']} | {'yes' if r['same_tree'] else 'no'} | {r['regret']:.1%} | {r['rank_corr']:.2f} |"
         )
@@ -157,13 +170,14 @@ def tradeoff(rows: list[dict[str, object]]) -> str:
 
     frame = pd.DataFrame(rows)
     lines = [
-        "| first seeds | margin | halving from | vs scratch | mean share | worst regret | mean regret | same tree |",
-        "|---:|---:|---:|---|---:|---:|---:|---:|",
+        "| first seeds | margin | halving from | vs scratch | extra seeds | mean share | worst regret | mean regret "
+        "| same tree |",
+        "|---:|---:|---:|---|---|---:|---:|---:|---:|",
     ]
-    keys = ["first_seeds", "margin", "halving", "vs_scratch"]
-    for (seeds, margin, first, vs), g in frame.groupby(keys, sort=False):
+    keys = ["first_seeds", "margin", "halving", "vs_scratch", "extra"]
+    for (seeds, margin, first, vs, extra), g in frame.groupby(keys, sort=False):
         lines.append(
-            f"| {seeds} | {margin:g} | {_rung(first)} | {'yes' if vs else 'no'} | {g['share'].mean():.0%} "
+            f"| {seeds} | {margin:g} | {_rung(first)} | {'yes' if vs else 'no'} | {extra} | {g['share'].mean():.0%} "
             f"| {g['regret'].max():.1%} "
             f"| {g['regret'].mean():.1%} | {int(g['same_tree'].sum())}/{len(g)} |"
         )
@@ -176,16 +190,24 @@ def main() -> None:
     rungs = [0, 10_000, 15_000, 20_000, 25_000]
     parser.add_argument("--halving", type=int, nargs="+", default=rungs, help="first rung; 0: none")
     parser.add_argument("--first-seeds", type=int, nargs="+", default=[1, 0], help="0: every seed from the start")
+    parser.add_argument(
+        "--gain",
+        type=float,
+        nargs="+",
+        default=[0, 0.01, 0.02, 0.05],
+        help="extra seeds: the least expected gain of one; 0: every seed of the tree's edges",
+    )
     parser.add_argument("--stores", type=Path, nargs="+", default=[PROJECT_ROOT / s for s in STORES])
     parser.add_argument("--doc", type=Path, default=PROJECT_ROOT / "docs" / "race.md", help="its table is rebuilt")
     parser.add_argument("--out", type=Path, default=PROJECT_ROOT / "results" / "race_replay.md")
     args = parser.parse_args()
     first = [s or None for s in args.first_seeds]
+    gains = [c or None for c in args.gain]
     rows = [
         row
         for store in args.stores
         if store.exists()
-        for row in replay_store(store.resolve(), settings(first, args.margins, args.halving))
+        for row in replay_store(store.resolve(), settings(first, args.margins, args.halving, gains))
     ]
     text, summary = markdown(rows), tradeoff(rows)
     args.out.write_text(text)

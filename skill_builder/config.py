@@ -74,6 +74,7 @@ HASH_NEUTRAL_PPO: dict[str, Any] = {"log_std_min": None, "log_std_max": None, "o
 HASH_NEUTRAL_TRANSFER: dict[str, Any] = {"rejection_rule": "paper"}
 REJECTION_RULES = ("paper", "expected")
 MATRIX_SCHEDULES = ("full", "race")
+EXTRA_SEEDS = ("tree", "posterior")
 
 
 @dataclass
@@ -153,6 +154,12 @@ class RaceConfig:
     factor: float = 2.0
     vs_scratch: bool = True  # an arm below the target's scratch curve at a rung stops too
     first_seeds: int = 1  # seeds raced at first; an edge's other seeds are measured once the tree needs it
+    # where the other seeds go: tree (every seed of each edge the tree stands on) | posterior (one
+    # run at a time, where its outcome drawn from the edges' posteriors is expected to lower the
+    # plan's total by min_gain or more, until extra_steps env steps are spent; plan/race.py SeedRule)
+    extra_seeds: str = "tree"
+    min_gain: float = 0.01
+    extra_steps: int | None = None
 
 
 @dataclass

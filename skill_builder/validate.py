@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from skill_builder.config import MATRIX_SCHEDULES, MODES, OBS_NORM, OBS_NORM_UPDATE, REJECTION_RULES
+from skill_builder.config import EXTRA_SEEDS, MATRIX_SCHEDULES, MODES, OBS_NORM, OBS_NORM_UPDATE, REJECTION_RULES
 from skill_builder.env.tasks import MT10, check_base, check_task
 from skill_builder.errors import UserError
 from skill_builder.plan.costs import COST_MODELS
@@ -203,6 +203,11 @@ def _check_race(cfg: Any) -> None:
     _require(r.first_rung > 0, f"race.first_rung={r.first_rung} must be a positive step count")
     _require(r.factor > 1, f"race.factor={r.factor} must be > 1 (the rungs grow geometrically)")
     _require(r.first_seeds >= 1, f"race.first_seeds={r.first_seeds} must be >= 1")
+    _require(r.extra_seeds in EXTRA_SEEDS, f"race.extra_seeds '{r.extra_seeds}'; allowed: {', '.join(EXTRA_SEEDS)}")
+    _require(r.min_gain >= 0, f"race.min_gain={r.min_gain} must be >= 0 (a share of the plan's total)")
+    _require(
+        r.extra_steps is None or r.extra_steps >= 0, f"race.extra_steps={r.extra_steps} must be >= 0 or null (no limit)"
+    )
     if cfg.matrix_schedule == "race" and cfg.mode.name == "continual":
         _require(
             cfg.curriculum.rule in ("optimal", "scratch"),

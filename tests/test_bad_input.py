@@ -55,6 +55,12 @@ CASES = [
     ("unknown-curriculum-rule", [*PLAN, "curriculum.rule=best"], "unknown curriculum rule 'best'"),
     ("unknown-mode", ["mode=fly"], "unknown mode 'fly'"),
     ("unknown-budget-preset", ["mode=train", "task=reach-v3", "budget=huge"], "unknown budget 'huge'"),
+    (
+        "unknown-extra-seeds-rule",
+        ["mode=plan", "race.extra_seeds=more"],
+        "race.extra_seeds 'more'; allowed: tree, posterior",
+    ),
+    ("negative-min-gain", ["mode=plan", "race.min_gain=-0.1"], "race.min_gain=-0.1 must be >= 0"),
     # the budget
     ("threshold-zero", ["mode=train", "task=reach-v3", "budget.threshold=0"], "budget.threshold=0.0"),
     ("threshold-above-one", ["mode=train", "task=reach-v3", "budget.threshold=1.5"], "budget.threshold=1.5"),

@@ -11,7 +11,18 @@ import pytest
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import edge_costs
 from skill_builder.plan.curriculum import plan
-from skill_builder.plan.race import OUTRUN, Halving, cut, full_spent, race_steps, run_race
+from skill_builder.plan.race import (
+    OUTRUN,
+    Halving,
+    SeedRule,
+    cut,
+    full_spent,
+    measurement_value,
+    next_measurement,
+    race_steps,
+    run_race,
+    tree_confidence,
+)
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import RunRecord, load_records, read_curve, write_record
 
@@ -107,6 +118,52 @@ def test_extra_seeds_only_for_the_edges_the_tree_chooses() -> None:
             seeds[(r.base, r.task)].add(r.seed)
     assert all(seeds[(b, t)] == {0, 1, 2} for t, b in tree.items() if b != "scratch")
     assert all(s == {0} for e, s in seeds.items() if tree.get(e[1]) != e[0])
+
+
+def test_the_seed_rule_asks_for_the_edge_whose_next_seed_can_change_the_tree() -> None:
+    # one seed per edge; into b, a (30k) and c (33k) are near equals; a -> c failed once
+    records = [run("scratch", t, 100_000, 100_000, s) for t in TASKS for s in range(3)]
+    records += [run("a", "b", 30_000, 30_000), run("c", "b", 33_000, 33_000), run("b", "a", 90_000, 90_000)]
+    records += [run("a", "c", None, 40_000), run("b", "c", 50_000, 50_000), run("c", "a", 95_000, 95_000)]
+    records += [run("a", "b", 28_000, 28_000, 1), run("a", "b", 31_000, 31_000, 2)]  # seeds for the cost spread
+
+    def weights(recs: list[RunRecord]) -> pd.DataFrame:
+        return edge_costs(recs, TASKS, "expected")
+
+    doubt = tree_confidence(records, TASKS, weights(records), SeedRule())
+    assert doubt.tree.parent["b"] == "a" and 0 < doubt.probability < 1 and doubt.regret > 0
+    everything = {(b, t): [1, 2] for b in TASKS for t in TASKS if b != t}
+    base, target, seed, why = next_measurement(records, TASKS, weights, SeedRule(min_gain=0.0), everything)
+    assert (base, target) in doubt.pivotal and seed == 1 and "expected to lower the plan's total" in why
+    gain = measurement_value(records, TASKS, weights, (base, target), 1, SeedRule())
+    assert gain > 0 and all(measurement_value(records, TASKS, weights, e, 1, SeedRule()) <= gain for e in doubt.pivotal)
+    # a measurement no outcome of which can change the tree is worth nothing
+    assert measurement_value(records, TASKS, weights, ("b", "a"), 1, SeedRule()) <= gain
+    # not worth its least gain, or nothing left to measure where the doubt lies: no measurement
+    assert next_measurement(records, TASKS, weights, SeedRule(min_gain=1.0), everything) is None
+    assert next_measurement(records, TASKS, weights, SeedRule(min_gain=0.0), {e: [] for e in everything}) is None
+    with pytest.raises(ValueError, match="min_gain >= 0"):
+        SeedRule(min_gain=-0.1)
+
+
+def test_posterior_seeds_go_only_where_the_tree_is_in_doubt() -> None:
+    records = _matrix(seeds=3)
+
+    def edges(recs: list[RunRecord]) -> list[tuple[str, str]]:
+        return [(b, t) for t, b in _tree(recs).items() if b != "scratch"]
+
+    def weights(recs: list[RunRecord]) -> pd.DataFrame:
+        return edge_costs(recs, TASKS, "expected")
+
+    lax = run_race(records, TASKS, 0.0, edges, first_seeds=1, seeds=(SeedRule(min_gain=1.0), weights))
+    assert {r.seed for r in lax.records if r.base != "scratch"} == {0}  # never in doubt: no extra seed
+    strict = run_race(records, TASKS, 0.0, edges, first_seeds=1, seeds=(SeedRule(min_gain=0.0), weights))
+    assert _tree(strict.records) == _tree(records)
+    extra = {(r.base, r.task) for r in strict.records if r.seed > 0 and r.base != "scratch"}
+    tree_rule = run_race(records, TASKS, 0.0, edges, first_seeds=1)  # every seed of the tree's edges
+    assert extra and lax.spent < strict.spent < tree_rule.spent
+    # here the seeds go to the tree's own edges: nothing else can change it
+    assert extra <= {(b, t) for t, b in _tree(records).items() if b != "scratch"}
 
 
 # --------------------------------------------------------------------------- the race, run for real

@@ -26,12 +26,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import pandas as pd
+
 from skill_builder.config import RaceConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jobs, scratch_reached, stage_progress
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
-from skill_builder.plan.race import curve_signal, mean_signal
+from skill_builder.plan.race import SeedRule, Weights, curve_signal, mean_signal, next_measurement
 from skill_builder.store.layout import run_dir, scratch_dirs
 from skill_builder.store.records import (
     OUTRUN,
@@ -83,18 +85,68 @@ def ensure_race(
     ]
     run_races(settings, races, race, _store_call, tracking, jobs)
 
+    def weights_of(records: list[RunRecord]) -> pd.DataFrame:
+        return fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
+
     def optimal_tree() -> Curriculum:
-        records = planning_records(settings.store)
-        weights = fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
-        return plan(weights, "optimal", tasks=settings.tasks)
+        return plan(weights_of(planning_records(settings.store)), "optimal", tasks=settings.tasks)
+
+    posterior = race.extra_seeds == "posterior"
 
     def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
         edges = [(b, t) for t, b in optimal_tree().parent.items() if b != SCRATCH]
-        return [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)]
+        runs = [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)]
+        # with the posterior rule, the tree stands on the runs it has; the rule adds seeds
+        return [r for r in runs if (run_dir(settings.store, *r) / "record.json").exists()] if posterior else runs
 
     verify(settings, tree_runs, _store_call, tracking, jobs)
+    if posterior:
+        rule = SeedRule(min_gain=race.min_gain, budget=race.extra_steps)
+        pairs = [(b, t) for t in settings.tasks for b in settings.tasks if b != t]
+        add_seeds(settings, rule, weights_of, lambda: open_runs(settings, pairs, seeds), tree_runs, tracking, jobs)
     log_spent(settings, seeds, len(settings.tasks) * (len(settings.tasks) - 1))
     return optimal_tree()
+
+
+def open_runs(settings: Settings, pairs: list[tuple[str, str]], seeds: list[int]) -> dict[tuple[str, str], list[int]]:
+    """Per edge measured to its end so far (none of its runs stopped by the race), the seeds not
+    run yet, of a base skill the transfers may clone."""
+    out: dict[tuple[str, str], list[int]] = {}
+    for base, target in pairs:
+        ran = [s for s in seeds if _recorded(settings, base, target, s)]
+        if ran and not any(_censored(settings, base, target, s) for s in ran):
+            new = [s for s in seeds if s not in ran and clonable(settings, base, s)]
+            if new:
+                out[(base, target)] = new
+    return out
+
+
+def add_seeds(
+    settings: Settings,
+    rule: SeedRule,
+    weights_of: Weights,
+    open_now: Callable[[], dict[tuple[str, str], list[int]]],
+    tree_runs: TreeRuns,
+    tracking: Any = None,
+    jobs: int = 1,
+) -> None:
+    """Measure one run at a time where it can change the tree (plan/race.py SeedRule), each to
+    its end, its record saying why, until no run is worth it or the budget is spent; the tree's
+    censored runs are carried on after each."""
+    spent = 0
+    while rule.budget is None or spent < rule.budget:
+        pick = next_measurement(planning_records(settings.store), settings.tasks, weights_of, rule, open_now())
+        if pick is None:
+            return
+        base, target, seed, why = pick
+        folder = run_dir(settings.store, base, target, seed)
+        before = read_record(folder).env_steps if (folder / "record.json").exists() else 0
+        log.info("race: %s->%s seed %d: %s", base, target, seed, why)
+        _advance(settings, [(base, target, seed, None)], _store_call, tracking, jobs)
+        record = read_record(folder)
+        write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
+        spent += record.env_steps - before
+        verify(settings, tree_runs, _store_call, tracking, jobs)
 
 
 def run_races(
@@ -209,6 +261,10 @@ def verify(settings: Settings, tree_runs: TreeRuns, call: Call, tracking: Any = 
 def clonable(settings: Settings, base: str, seed: int) -> bool:
     """A base skill the transfers may clone (one that reached the threshold, unless allowed)."""
     return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
+
+
+def _recorded(settings: Settings, base: str, target: str, seed: int) -> bool:
+    return (run_dir(settings.store, base, target, seed) / "record.json").exists()
 
 
 def _censored(settings: Settings, base: str, target: str, seed: int) -> bool:

@@ -101,6 +101,11 @@ class Model:
         known = {edge: e for edge, e in self.edges.items() if not math.isnan(scratch_mean[edge[1]])}
         self.success_ratios = [c / scratch_mean[t] for (_, t), e in known.items() for c in e.costs]
         self.failure_ratios = [f / scratch_mean[t] for (_, t), e in known.items() for f in e.failures]
+        # how far one seed's cost lies from its edge's mean (log ratio), pooled over the edges with
+        # two successes or more: the spread of an edge's mean cost measured on few seeds
+        self.cost_spread = [
+            math.log(c / np.mean(e.costs)) for e in self.edges.values() if len(e.costs) >= 2 for c in e.costs
+        ]
 
     def posterior_mean(self, base: str, target: str) -> float:
         """The edge's posterior mean success probability (the pooled rate for an edge never run)."""
@@ -114,6 +119,13 @@ class Model:
         if a <= 0 or b <= 0:  # no prior and all attempts alike: the edge is certain
             return 1.0 if b <= 0 else 0.0
         return float(rng.beta(a, b))
+
+    def draw_attempt(self, base: str, target: str, scratch: float, rng: np.random.Generator) -> tuple[bool, float]:
+        """One more attempt of the edge, drawn from what the records say of it (an edge never run
+        has the pooled prior): whether it succeeds, and the env steps it pays."""
+        self.edges.setdefault((base, target), EdgeModel(0, 0, [], []))
+        success = bool(rng.random() < self._p(self.edges[(base, target)], rng))
+        return success, self._pay(base, target, success, float(rng.random()), scratch)
 
     def _pay(self, base: str, target: str, success: bool, pick: float, scratch: float) -> float:
         """The steps an attempt of the edge pays: one of its recorded successes (or failures),
@@ -163,19 +175,24 @@ class Model:
             plan(weights, "optimal", tasks=self.tasks, removed=[(b, t)]) for t, b in best.parent.items() if b != SCRATCH
         ]
         rng = np.random.default_rng(seed)
-        trees += [plan(self._drawn_weights(weights, rng), "optimal", tasks=self.tasks) for _ in range(draws)]
+        trees += [plan(self.drawn_weights(weights, rng), "optimal", tasks=self.tasks) for _ in range(draws)]
         unique: dict[tuple[tuple[str, str], ...], Curriculum] = {}
         for tree in trees:
             unique.setdefault(tuple(sorted(tree.parent.items())), tree)
         return list(unique.values())
 
-    def _drawn_weights(self, weights: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
+    def drawn_weights(self, weights: pd.DataFrame, rng: np.random.Generator, cost_noise: bool = False) -> pd.DataFrame:
         """`weights` with every recorded edge's weight redrawn: p from its posterior, then
-        p x (mean success cost) + (1 - p) x (mean failure steps + the target's scratch weight)."""
+        p x (mean success cost) + (1 - p) x (mean failure steps + the target's scratch weight).
+        With `cost_noise`, the mean success cost is drawn too: the recorded mean times the mean of
+        as many pooled seed deviations (`cost_spread`) as the edge has successes, so an edge
+        measured on one seed is less certain than one measured on three."""
         drawn = weights.copy()
         for (base, target), e in self.edges.items():
             scratch = float(weights.at[SCRATCH, target])
             cost = np.mean(e.costs) if e.costs else np.mean(self.success_ratios or [1.0]) * scratch
+            if cost_noise and e.costs and self.cost_spread:
+                cost *= math.exp(float(np.mean(rng.choice(self.cost_spread, size=len(e.costs)))))
             fail = np.mean(e.failures) if e.failures else np.mean(self.failure_ratios or [1.0]) * scratch
             p = self._p(e, rng)
             drawn.at[base, target] = p * cost + (1 - p) * (fail + scratch)

@@ -22,12 +22,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
+from skill_builder.plan.curriculum import Curriculum, plan
+from skill_builder.plan.predict import Model
 from skill_builder.store.records import OUTRUN, RunRecord
 
 
@@ -147,16 +151,18 @@ def run_race(
     tree_edges: Callable[[list[RunRecord]], list[tuple[str, str]]],
     first_seeds: int | None = None,
     halving: Halving | None = None,
+    seeds: tuple[SeedRule, Weights] | None = None,
 ) -> RaceResult:
     """Race every target on the recorded runs, then carry on the censored runs of the chosen
     tree's edges (`tree_edges`: the plan's edges on some records) until it stands on complete runs.
 
-    With `first_seeds`, only the races of the lowest `first_seeds` transfer seeds are run at first;
-    the other seeds of an edge are measured (to their end) only once the tree chooses that edge,
-    so extra seeds go where the decision needs them."""
+    With `first_seeds`, only the races of the lowest `first_seeds` transfer seeds are run at first.
+    The other seeds of an edge are measured (to their end) once the tree chooses that edge, or,
+    with `seeds` (a SeedRule and the planner's weights on some records), one at a time where the
+    rule says the tree's doubt lies, until it is confident or has nothing left to measure."""
     kept = [r for r in records if r.base == SCRATCH or r.base == r.task or r.base not in tasks]
-    seeds = sorted({seed for _, seed in races(records, tasks)})
-    opened = set(seeds if first_seeds is None else seeds[:first_seeds])
+    seed_list = sorted({seed for _, seed in races(records, tasks)})
+    opened = set(seed_list if first_seeds is None else seed_list[:first_seeds])
     given: dict[int, int] = {}
     by_id: dict[int, RunRecord] = {}
     for (_, seed), arms in races(records, tasks).items():
@@ -164,15 +170,37 @@ def run_race(
             by_id[id(r)] = r
             given[id(r)] = steps if seed in opened else 0
     verified: set[tuple[str, str]] = set()
+    extra = 0
     while True:
         raced = kept + [cut(by_id[i], s) for i, s in given.items() if s > 0]
         tree = set(tree_edges(raced))
+        # with a seed rule, the tree stands on its measured runs; the rule adds seeds
         short = [i for i, s in given.items() if (by_id[i].base, by_id[i].task) in tree and s < spent_at(by_id[i])]
+        short = [i for i in short if given[i] > 0] if seeds else short
+        if not short and seeds and (seeds[0].budget is None or extra < seeds[0].budget):
+            rule, weights_of = seeds
+            pick = next_measurement(raced, tasks, weights_of, rule, _open(by_id, given))
+            short = [i for i, r in by_id.items() if pick and (r.base, r.task, r.seed) == pick[:3]]
+            extra += sum(spent_at(by_id[i]) - given[i] for i in short)
         if not short:
             return RaceResult(raced, sum(given.values()), len(verified))
         for i in short:
             given[i] = spent_at(by_id[i])
             verified.add((by_id[i].base, by_id[i].task))
+
+
+def _open(by_id: dict[int, RunRecord], given: dict[int, int]) -> dict[tuple[str, str], list[int]]:
+    """Per edge measured to its end so far, the seeds it has not run yet (an edge the race
+    stopped is the race's decision, carried on only if the tree chooses it)."""
+    seeds: dict[tuple[str, str], list[int]] = {}
+    censored = set()
+    for i, r in by_id.items():
+        if given[i] == 0:
+            seeds.setdefault((r.base, r.task), []).append(r.seed)
+        elif given[i] < spent_at(r):
+            censored.add((r.base, r.task))
+    measured = {(r.base, r.task) for i, r in by_id.items() if given[i] > 0}
+    return {e: sorted(v) for e, v in seeds.items() if e in measured and e not in censored}
 
 
 def full_spent(records: Sequence[RunRecord], tasks: Sequence[str]) -> int:
@@ -190,3 +218,122 @@ def rank_correlation(race: pd.DataFrame, full: pd.DataFrame) -> float:
         if len(both) >= 3 and both["race"].nunique() > 1 and both["full"].nunique() > 1:
             values.append(both["race"].rank().corr(both["full"].rank()))
     return float(sum(values) / len(values)) if values else math.nan
+
+
+# --------------------------------------------------------------------------- seeds where the decision needs them
+
+
+@dataclass(frozen=True)
+class SeedRule:
+    """More seeds only where they can change the decision: the value of one more measurement of
+    an edge (the knowledge gradient) is the expected drop of the plan's total when its outcome,
+    drawn `samples` times from the edge's posterior (plan/predict.py's Model, the same one the
+    predictions use), is added to the records and the tree planned again. The edges it is
+    computed for are those that tell the chosen tree from the cheapest tree of some of `draws`
+    matrices drawn from the posteriors. The edge of highest value is measured while that value
+    is at least `min_gain` of the tree's total, until `budget` extra env steps are spent."""
+
+    min_gain: float = 0.01
+    samples: int = 16
+    draws: int = 200
+    prior_strength: float = 2.0
+    seed: int = 0
+    budget: int | None = None  # env steps the extra seeds may spend in all (None: no limit)
+
+    def __post_init__(self) -> None:
+        if self.min_gain < 0 or self.draws < 1 or self.samples < 1:
+            raise ValueError(
+                f"a seed rule needs min_gain >= 0, samples >= 1 and draws >= 1 "
+                f"(got min_gain={self.min_gain}, samples={self.samples}, draws={self.draws})"
+            )
+
+
+@dataclass
+class Confidence:
+    """How sure the plan is of its tree, and which edges the doubt is about."""
+
+    tree: Curriculum
+    probability: float  # share of the drawn matrices on which the tree is the cheapest
+    regret: float  # the tree's expected regret over the drawn cheapest (its expected opportunity loss)
+    pivotal: dict[tuple[str, str], float]  # edge -> the expected regret of the draws where it tells the trees apart
+
+
+def _total(parent: dict[str, str], weights: pd.DataFrame) -> float:
+    return float(sum(weights.at[base, target] for target, base in parent.items()))
+
+
+def tree_confidence(
+    records: Sequence[RunRecord], tasks: Sequence[str], weights: pd.DataFrame, rule: SeedRule
+) -> Confidence:
+    """The optimal tree on `weights` and how often it stays cheapest on the posterior's draws."""
+    tasks = list(tasks)
+    tree = plan(weights, "optimal", tasks=tasks)
+    model = Model(records, tasks, rule.prior_strength)
+    rng = np.random.default_rng(rule.seed)
+    mine = {(b, t) for t, b in tree.parent.items() if b != SCRATCH}
+    near, loss, apart = 0, 0.0, Counter[tuple[str, str]]()
+    for _ in range(rule.draws):
+        drawn = model.drawn_weights(weights, rng, cost_noise=True)
+        best = plan(drawn, "optimal", tasks=tasks)
+        regret = _total(tree.parent, drawn) / _total(best.parent, drawn) - 1
+        near += regret <= 1e-9
+        loss += regret
+        for edge in mine ^ {(b, t) for t, b in best.parent.items() if b != SCRATCH}:
+            apart[edge] += regret
+    return Confidence(tree, near / rule.draws, loss / rule.draws, {e: v / rule.draws for e, v in apart.items()})
+
+
+Weights = Callable[[list[RunRecord]], pd.DataFrame]
+
+
+def measurement_value(
+    records: Sequence[RunRecord],
+    tasks: Sequence[str],
+    weights_of: Weights,
+    edge: tuple[str, str],
+    seed: int,
+    rule: SeedRule,
+) -> float:
+    """The expected drop of the plan's total (a share of it) from measuring `edge` on a new
+    `seed`: its run drawn from the posterior `rule.samples` times, the tree planned again on each,
+    the old tree's total against the new one's."""
+    tasks = list(tasks)
+    base, target = edge
+    now = plan(weights_of(list(records)), "optimal", tasks=tasks)
+    model = Model(records, tasks, rule.prior_strength)
+    scratch = float(weights_of(list(records)).at[SCRATCH, target])
+    threshold = records[0].threshold if records else 0.9
+    rng = np.random.default_rng([rule.seed, seed, *map(ord, base + target)])
+    gain = 0.0
+    for _ in range(rule.samples):
+        success, steps = model.draw_attempt(base, target, scratch, rng)
+        outcome = "success" if success else "capped"
+        drawn = RunRecord(target, base, seed, outcome, int(steps) if success else None, int(steps), threshold)
+        weights = weights_of([*records, drawn])
+        after = plan(weights, "optimal", tasks=tasks)
+        gain += _total(now.parent, weights) / _total(after.parent, weights) - 1
+    return gain / rule.samples
+
+
+def next_measurement(
+    records: Sequence[RunRecord],
+    tasks: Sequence[str],
+    weights_of: Weights,
+    rule: SeedRule,
+    open_runs: dict[tuple[str, str], list[int]],
+) -> tuple[str, str, int, str] | None:
+    """(base, target, seed, why) of the run to measure next, or None: no edge in doubt (one that
+    tells the chosen tree from a drawn cheapest tree) with a run left to measure is worth its
+    `min_gain`. `open_runs`: per edge, the seeds it may still measure, the first one next."""
+    confidence = tree_confidence(records, tasks, weights_of(list(records)), rule)
+    doubt = [e for e in confidence.pivotal if open_runs.get(e)]
+    values = {e: measurement_value(records, tasks, weights_of, e, open_runs[e][0], rule) for e in doubt}
+    if not values or max(values.values()) <= 0 or max(values.values()) < rule.min_gain:
+        return None
+    base, target = max(sorted(values), key=lambda e: values[e])
+    why = (
+        f"extra seed: measuring {base}->{target} again is expected to lower the plan's total by "
+        f"{values[(base, target)]:.1%} (at least {rule.min_gain:.1%} asked); the tree is cheapest in "
+        f"{confidence.probability:.0%} of {rule.draws} posterior draws"
+    )
+    return base, target, open_runs[(base, target)][0], why

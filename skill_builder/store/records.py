@@ -61,6 +61,7 @@ class RunRecord:
     stop_cap: int | None = None  # where a transfer past the threshold stopped unless it reached stop_at
     base_seed: int | None = None
     stopped_by: str | None = None  # why the race stopped it (outcome outrun)
+    scheduled_by: str | None = None  # why the race measured it past its first seeds (an extra seed)
     snapshots: dict[str, str] = field(default_factory=dict)  # threshold -> skill id when first reached
     wall_time: float = 0.0
     steps_per_second: float = 0.0
