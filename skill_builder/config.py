@@ -157,7 +157,7 @@ class RaceConfig:
     # where the other seeds go: tree (every seed of each edge the tree stands on) | posterior (one
     # run at a time, where its outcome drawn from the edges' posteriors is expected to lower the
     # plan's total by min_gain or more, until extra_steps env steps are spent; plan/race.py SeedRule)
-    extra_seeds: str = "tree"
+    extra_seeds: str = "posterior"
     min_gain: float = 0.01
     extra_steps: int | None = None
 

@@ -27,7 +27,7 @@ LONG = [
     "ppo=tiny",
     "logger=disabled",
     "budget=tiny",
-    "budget.max_steps=6000",
+    "budget.max_steps=8000",
     "budget.checkpoint_every=2000",
     "budget.threshold=1.0",
     "budget.success_window=40",
@@ -49,7 +49,9 @@ def test_kill_9_then_rerun_resumes_a_continuous_run(tiny_scratch_store, store) -
     while not (directory / "checkpoint" / "state.json").exists():
         assert proc.poll() is None and time.time() < deadline, "run ended before its first checkpoint"
         time.sleep(0.1)
-    time.sleep(random.uniform(0.0, 1.5))  # a random moment after the first checkpoint
+    # a random moment after the first checkpoint, well before the run's end (6,000 more steps
+    # take over a second at the tiny preset's fastest measured rate)
+    time.sleep(random.uniform(0.0, 0.4))
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (directory / "record.json").exists()
@@ -63,7 +65,7 @@ def test_kill_9_then_rerun_resumes_a_continuous_run(tiny_scratch_store, store) -
     curve = read_curve(directory)
     steps = curve["env_steps"].to_numpy()
     assert (np.diff(steps) > 0).all(), "a step was counted twice"
-    assert record.env_steps == 6000 and record.outcome == "budget"
+    assert record.env_steps == 8000 and record.outcome == "budget"
     # the curve up to the checkpoint is exactly what the killed run had recorded
     before = pd.DataFrame(state["curve"]["rows"])
     pd.testing.assert_frame_equal(
@@ -112,4 +114,4 @@ def test_two_processes_never_train_one_run(tiny_scratch_store, store) -> None:
     assert "trained by another process meanwhile" in second.stdout + second.stderr
     assert "waiting for" in second.stdout + second.stderr
     steps = read_curve(directory)["env_steps"].to_numpy()
-    assert read_record(directory).env_steps == 6000 and (np.diff(steps) > 0).all()
+    assert read_record(directory).env_steps == 8000 and (np.diff(steps) > 0).all()
