@@ -137,15 +137,17 @@ def add_seeds(
     while rule.budget is None or spent < rule.budget:
         pick = next_measurement(planning_records(settings.store), settings.tasks, weights_of, rule, open_now())
         if pick is None:
+            log.info(
+                "race: no further seed is expected to lower the plan's total by %.1f%% or more", 100 * rule.min_gain
+            )
             return
         base, target, seed, why = pick
         folder = run_dir(settings.store, base, target, seed)
-        before = read_record(folder).env_steps if (folder / "record.json").exists() else 0
         log.info("race: %s->%s seed %d: %s", base, target, seed, why)
         _advance(settings, [(base, target, seed, None)], _store_call, tracking, jobs)
         record = read_record(folder)
         write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
-        spent += record.env_steps - before
+        spent += record.env_steps  # a new seed: open_runs offers no run already recorded
         verify(settings, tree_runs, _store_call, tracking, jobs)
 
 
