@@ -1,6 +1,7 @@
 """Replay the race (skill_builder/plan/race.py) on the committed transfer curves of every store.
 
     python experiments/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--gain 0 0.02]
+    python experiments/replay_schedule.py --doubt     # how sure each full matrix is of its tree
 
 Per store and setting (seeds raced first; margin; the halving's first rung, 0 = no halving, its
 signal an arm's success rate, then its mean return, at the rung; whether an arm below the
@@ -38,6 +39,7 @@ from skill_builder.plan.race import (  # noqa: E402
     mean_signal,
     rank_correlation,
     run_race,
+    tree_confidence,
 )
 from skill_builder.store.layout import run_dir, scratch_dirs  # noqa: E402
 from skill_builder.store.records import RunRecord, load_records, read_curve  # noqa: E402
@@ -143,6 +145,17 @@ def replay_store(store: Path, grid: list[Setting]) -> list[dict[str, object]]:
     return rows
 
 
+def doubt(store: Path) -> str:
+    """One line: the store's optimal tree on all its records, its probability of being cheapest and
+    its expected regret under the edges' posteriors (plan.race.tree_confidence)."""
+    records, _ = load_records(store)
+    tasks = sorted({r.task for r in records if r.base != SCRATCH} | {r.base for r in records if r.base != SCRATCH})
+    c = tree_confidence(records, tasks, weights(records, tasks), SeedRule())
+    name = store.relative_to(PROJECT_ROOT) if store.is_relative_to(PROJECT_ROOT) else store
+    odds = f"cheapest in {c.probability:.0%} of the draws, expected regret {c.regret:.1%}"
+    return f"{name}: the full matrix's tree is {odds}"
+
+
 def markdown(rows: list[dict[str, object]]) -> str:
     lines = [
         "| store | first seeds | margin | halving from | vs scratch | extra seeds | env steps (race / full) | share "
@@ -187,20 +200,26 @@ def tradeoff(rows: list[dict[str, object]]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.5])
-    rungs = [0, 10_000, 15_000, 20_000, 25_000]
+    rungs = [0, 10_000, 20_000, 25_000]
     parser.add_argument("--halving", type=int, nargs="+", default=rungs, help="first rung; 0: none")
     parser.add_argument("--first-seeds", type=int, nargs="+", default=[1, 0], help="0: every seed from the start")
     parser.add_argument(
         "--gain",
         type=float,
         nargs="+",
-        default=[0, 0.01, 0.02, 0.05],
+        default=[0, 0.01, 0.05],
         help="extra seeds: the least expected gain of one; 0: every seed of the tree's edges",
     )
     parser.add_argument("--stores", type=Path, nargs="+", default=[PROJECT_ROOT / s for s in STORES])
     parser.add_argument("--doc", type=Path, default=PROJECT_ROOT / "docs" / "race.md", help="its table is rebuilt")
     parser.add_argument("--out", type=Path, default=PROJECT_ROOT / "results" / "race_replay.md")
+    parser.add_argument("--doubt", action="store_true", help="only the full matrices' doubt about their trees")
     args = parser.parse_args()
+    if args.doubt:
+        for store in args.stores:
+            if store.exists():
+                print(doubt(store.resolve()))
+        return
     first = [s or None for s in args.first_seeds]
     gains = [c or None for c in args.gain]
     rows = [
