@@ -246,3 +246,47 @@ def test_the_online_race_measures_the_tree_and_a_stopped_run_goes_on_later(tiny_
     after = run_transfer(settings, base, target, 0)
     assert after.outcome != OUTRUN and after.env_steps > records[stopped[0]].env_steps and after.stopped_by is None
     assert read_curve(run_dir(store, base, target, 0))["env_steps"].is_monotonic_increasing
+
+
+def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path) -> None:
+    """The online rule on records whose costs are set by hand (tiny runs never reach the
+    threshold): scratch costs 4,000 on seeds 0-1, reach -> drawer-close succeeded cheaply on seed 0
+    and drawer-close -> reach failed. The pick trains for real from the seed-1 skill,
+    to its end, and its record says why; the step budget stops the rule after it."""
+    from dataclasses import replace
+
+    from skill_builder.learn.jobs import run_scratch
+    from skill_builder.learn.race import add_seeds, open_runs
+    from skill_builder.plan.costs import fill_scratch
+    from skill_builder.store.records import read_record
+
+    from .conftest import copy_store, tiny_settings
+
+    store = copy_store(tiny_scratch_store, tmp_path / "store")
+    settings = tiny_settings(store)
+    pair = ["reach-v3", "drawer-close-v3"]
+    for task in pair:
+        run_scratch(settings, task, 1)
+        for seed in (0, 1):
+            folder = run_dir(store, "scratch", task, seed)
+            r = read_record(folder)
+            hand = replace(r, outcome="success", cost=4000, threshold_steps={"0.9": 4000}, snapshots={"0.9": r.skill})
+            write_record(folder, hand, read_curve(folder))
+    for base, target, cost, end in (
+        ("reach-v3", "drawer-close-v3", 2000, 2000),
+        ("drawer-close-v3", "reach-v3", None, 3000),
+    ):
+        folder = run_dir(store, "scratch", target, 0)
+        write_record(run_dir(store, base, target, 0), run(base, target, cost, end), read_curve(folder))
+
+    def weights(recs: list[RunRecord]) -> pd.DataFrame:
+        return fill_scratch(edge_costs(recs, pair, "expected"), settings.budget.max_steps)
+
+    edges = [(b, t) for t in pair for b in pair if b != t]
+    assert open_runs(settings, edges, [0, 1]) == {e: [1] for e in edges}
+    add_seeds(
+        settings, SeedRule(min_gain=0.0, budget=1), weights, lambda: open_runs(settings, edges, [0, 1]), lambda _: []
+    )
+    extra = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
+    assert len(extra) == 1, "the budget of one env step allows one extra run"
+    assert extra[0].outcome not in ("paused", OUTRUN) and "extra seed" in extra[0].scheduled_by
