@@ -32,10 +32,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.metadata
 import json
 import os
-import platform
 import resource
 import shutil
 import subprocess
@@ -43,13 +41,15 @@ import sys
 import tempfile
 import time
 from dataclasses import asdict
-from datetime import UTC, datetime
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
+
+from skill_builder.store import machine  # noqa: E402
 
 DEFAULT_TASKS = ("reach-v3", "pick-place-v3")
 DEFAULT_OUT = PROJECT_ROOT / "outputs" / "bench" / "bench.json"
@@ -78,8 +78,6 @@ TARGETS = (
     ("sweep speed-up", "sweep", "train", 1.8),
 )
 RESULT_TAG = "BENCH_RESULT "
-VERSIONED = ("torch", "stable-baselines3", "metaworld", "mujoco", "gymnasium", "numpy", "pyinstrument")
-THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 # --------------------------------------------------------------------------- worker side (one measurement)
@@ -469,43 +467,9 @@ def print_transfer(transfer: dict[str, dict[str, Any]]) -> None:
     )
 
 
-def _cpu_model() -> str | None:
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith(("model name", "hardware", "cpu model")):
-                return line.split(":", 1)[1].strip()
-    return None
-
-
-def _mem_total_mib() -> float | None:
-    with contextlib.suppress(OSError, ValueError, IndexError):
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal:"):
-                return int(line.split()[1]) / 1024
-    return None
-
-
-def _version(package: str) -> str | None:
-    try:
-        return importlib.metadata.version(package)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
 def machine_info() -> dict[str, Any]:
-    """What the numbers were measured on."""
-    return {
-        "nproc": os.cpu_count(),
-        "affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "cpu_model": _cpu_model(),
-        "mem_total_mib": _mem_total_mib(),
-        "platform": platform.platform(),
-        "hostname": platform.node(),
-        "python": platform.python_version(),
-        "versions": {p: _version(p) for p in VERSIONED},
-        "thread_env": {v: os.environ.get(v) for v in THREAD_VARS},
-        "date": datetime.now(UTC).isoformat(timespec="seconds"),
-    }
+    """What the numbers were measured on (the package's, with pyinstrument's version too)."""
+    return machine.machine_info((*machine.VERSIONED, "pyinstrument"))
 
 
 def _row(task: str, label: str, r: dict[str, Any]) -> str:

@@ -43,6 +43,7 @@ from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRul
 from skill_builder.rl.skill_models import clone_into
 from skill_builder.store.files import write_atomic
 from skill_builder.store.layout import run_lock
+from skill_builder.store.machine import machine_type
 from skill_builder.store.records import RunRecord, check_settings, goes_on, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
 
@@ -540,6 +541,7 @@ def _record(
         base_seed=spec.base_seed,
         wall_time=wall,
         steps_per_second=env_steps / max(wall, 1e-9),
+        machine=machine_type(),
         base_skill=spec.base_skill.id if spec.base_skill else None,
         config_hash=digest,
         config=spec.config,

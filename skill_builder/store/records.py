@@ -65,6 +65,7 @@ class RunRecord:
     snapshots: dict[str, str] = field(default_factory=dict)  # threshold -> skill id when first reached
     wall_time: float = 0.0
     steps_per_second: float = 0.0
+    machine: dict[str, Any] | None = None  # the machine type it ran on (store/machine.py): runs replay only there
     skill: str | None = None
     base_skill: str | None = None
     config_hash: str = ""
