@@ -7,6 +7,15 @@ rate, and scales them to the paper's setting: 10 tasks, 12M env steps per run, 3
 
     python experiments/estimate_cost.py [--store results/study_v2] [--bench outputs/bench/bench.json] [--rate N]
     python experiments/estimate_cost.py --race-share 0.30   # the matrix measured by the race instead
+    python experiments/estimate_cost.py --scratch-from results/calibration/rollout10k --race-share 0.27
+
+`--scratch-from` takes MT10's own scratch costs from a store of measured scratch runs (the PPO
+calibration's, under `ppo=mt10`) instead of scaling the study's budget shares: the scratch stage
+costs what those runs spent (a seed that never reached the threshold counts the whole 12M), and a
+transfer or a continual run costs the study's ratio of its steps to the scratch cost it stands
+against, times MT10's scratch cost of the same task(s). Steps to a threshold do not grow with the
+budget, so this is the estimate to read once those runs exist; the share model is its upper
+envelope.
 
 `--race-share` scales the matrix stage by the share of the full matrix's transfer steps a race
 spends, as `experiments/replay_schedule.py` measures it on the committed stores (docs/race.md).
@@ -29,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
+from skill_builder.plan.costs import scratch_costs  # noqa: E402
 from skill_builder.store.layout import load_summaries  # noqa: E402
 from skill_builder.store.records import load_records  # noqa: E402
 
@@ -60,6 +70,69 @@ def shares(store: Path) -> dict[str, float]:
     }
 
 
+def ratios(store: Path) -> dict[str, float]:
+    """The study's steps per kind of run over the scratch cost they stand against: a transfer's
+    over its target's (censored mean of the scratch seeds), a continual run's per task over the
+    mean scratch cost of its tasks."""
+    records, _ = load_records(store)
+    scratch = scratch_costs(records)
+    transfers = [r.env_steps / scratch[r.task] for r in records if r.base != SCRATCH and r.task in scratch]
+    continual = [
+        s["totals"]["env_steps"] / float(scratch[s["tasks"]].sum()) for s in load_summaries(store) if s.get("tasks")
+    ]
+    return {"transfer": float(np.mean(transfers)), "continual": float(np.mean(continual)) if continual else 1.0}
+
+
+def measured_scratch(store: Path, max_steps: float) -> tuple[float, float, int]:
+    """(env steps of every scratch run, the mean over tasks of a task's mean scratch cost, tasks)
+    of a store of measured scratch runs; a run that never reached the threshold is charged the
+    whole `max_steps`."""
+    records = [r for r in load_records(store)[0] if r.base == SCRATCH]
+    if not records:
+        raise SystemExit(f"no scratch records in {store}")
+    spent = [float(r.cost) if r.cost is not None else max_steps for r in records]
+    tasks = sorted({r.task for r in records})
+    per_task = [np.mean([c for c, r in zip(spent, records, strict=True) if r.task == t]) for t in tasks]
+    return float(sum(spent)), float(np.mean(per_task)), len(tasks)
+
+
+def cost_rows(args: argparse.Namespace) -> list[tuple[str, int, float]]:
+    """(stage, runs, env steps) from MT10's measured scratch costs and the study's ratios."""
+    _, per_task, n = measured_scratch(args.scratch_from, args.max_steps)
+    ratio, s = ratios(args.store), args.seeds
+    print(
+        f"study ratios: a transfer {ratio['transfer']:.2f} x its target's scratch cost, a continual run "
+        f"{ratio['continual']:.2f} x its tasks' per task; MT10's mean scratch cost per task {per_task:,.0f}\n"
+    )
+    share = args.race_share or 1.0
+    matrix = n * (n - 1) * args.matrix_seeds
+    raced = f", raced: {args.race_share:.0%} of their steps" if args.race_share else ""
+    return [
+        (f"scratch runs (measured: {args.scratch_from})", n * s, n * s * per_task),
+        (
+            f"matrix transfers (every ordered pair, {args.matrix_seeds} base seeds){raced}",
+            matrix,
+            matrix * ratio["transfer"] * per_task * share,
+        ),
+        (
+            f"continual runs ({args.rules} rules x {s} seeds, per task)",
+            args.rules * s * n,
+            args.rules * s * n * ratio["continual"] * per_task,
+        ),
+    ]
+
+
+def print_rows(rows: list[tuple[str, int, float]], rate: float, note: str) -> None:
+    """The table: per stage its runs, env steps and core-hours, then the total."""
+    print(f"| stage | runs | {note} | env steps | core-hours |")
+    print("|---|---:|---:|---:|---:|")
+    total_steps = total_hours = 0.0
+    for name, runs, steps in rows:
+        total_steps, total_hours = total_steps + steps, total_hours + steps / rate / 3600
+        print(f"| {name} | {runs} | {steps / runs:,.0f} | {steps / 1e9:.3f}B | {steps / rate / 3600:,.0f} |")
+    print(f"| **total** | | | **{total_steps / 1e9:.3f}B** | **{total_hours:,.0f}** |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--store", type=Path, default=ROOT / "results" / "study_v2")
@@ -67,15 +140,22 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=DEFAULT_RATE, help="env steps/s per job without a bench JSON")
     parser.add_argument("--tasks", type=int, default=10)
     parser.add_argument("--seeds", type=int, default=3, help="scratch seeds and continual seeds per rule")
+    parser.add_argument("--rules", type=int, default=4, help="curriculum rules run (the race serves optimal, scratch)")
     parser.add_argument("--matrix-seeds", type=int, default=3, help="base seeds per edge of the matrix")
     parser.add_argument("--max-steps", type=float, default=12e6)
     parser.add_argument("--race-share", type=float, default=None, help="the race's share of the matrix's steps")
+    parser.add_argument("--scratch-from", type=Path, default=None, help="a store of measured MT10 scratch runs")
     args = parser.parse_args()
     if args.race_share is not None and not 0 < args.race_share <= 1:
         parser.error(f"--race-share={args.race_share} must be in (0, 1]")
 
-    share = shares(args.store)
     rate, source = training_rate(args.bench, args.rate)
+    if args.scratch_from is not None:
+        print(f"ratios from: {args.store}; scratch costs from: {args.scratch_from}; training rate {rate:,.0f} env")
+        print(f"steps/s per one-core job, from {source}\n")
+        print_rows(cost_rows(args), rate, "env steps per run (mean)")
+        return
+    share = shares(args.store)
     n, s, m = args.tasks, args.seeds, args.max_steps
     rows = [
         ("scratch runs", n * s, share["scratch"]),
@@ -85,7 +165,7 @@ def main() -> None:
             n * (n - 1) * args.matrix_seeds,
             share["transfer"] * (args.race_share or 1.0),
         ),
-        (f"continual runs (4 rules x {s} seeds, per task)", 4 * s * n, share["continual"]),
+        (f"continual runs ({args.rules} rules x {s} seeds, per task)", args.rules * s * n, share["continual"]),
     ]
     print(
         f"measured study: {args.store} ({share['budget']:,.0f} env steps per run); "

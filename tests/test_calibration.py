@@ -83,3 +83,20 @@ def test_the_mt10_preset_is_the_calibrated_one_and_its_records_serve_it(tmp_path
     assert hash_of("mt10") == hash_of("rollout10k") != hash_of("default")
     committed = read_record(ROOT / "results/calibration/rollout10k/runs/scratch__reach-v3/seed0")
     assert committed.config_hash == hash_of("mt10")
+
+
+def test_the_cost_estimate_stands_on_the_measured_scratch_costs() -> None:
+    """`estimate_cost.py --scratch-from` charges the scratch stage what the committed MT10 runs
+    spent (an unreached seed at the whole budget), on a fresh clone (no bench JSON)."""
+    import subprocess
+
+    script = str(ROOT / "experiments" / "estimate_cost.py")
+    args = [sys.executable, script, "--scratch-from", str(ROOT / "results/calibration/rollout10k")]
+    out = subprocess.run([*args, "--bench", "/nonexistent.json"], capture_output=True, text=True, check=True).stdout
+    from skill_builder.store.records import load_records
+
+    records, _ = load_records(ROOT / "results/calibration/rollout10k")
+    spent = [r.cost or 12_000_000 for r in records if r.base == SCRATCH]
+    assert len(spent) == 30
+    assert f"| 30 | {sum(spent) / 30:,.0f} |" in out  # 3 seeds x 10 tasks, every run counted
+    assert "**total**" in out and "raced" not in out
