@@ -4,8 +4,9 @@
 # window-close, capped at the target's scratch cost, in a store of their own that holds the
 # calibration's scratch records (the targets' costs and rejection references).
 #   bash experiments/hard_transfers.sh [STORE]      # default results/hard_transfers; resumable
-# A fresh clone has the calibration's records but not its skills (.gitignore): the two base
-# runs are then trained again (force=true), and may differ run for run on another CPU type.
+# A transfer already recorded is not run again. A fresh clone has the calibration's records but
+# not its skills (.gitignore): a base run is then trained again (force=true) before a missing
+# transfer, and may differ run for run on another CPU type.
 set -euo pipefail
 
 main() {
@@ -18,14 +19,14 @@ main() {
     [ -e "$STORE/runs/$(basename "$run")" ] || cp -r "$run" "$STORE/runs/"
   done
   find "$STORE/runs" -name ppo.csv -delete
-  for base in peg-insert-side-v3 window-close-v3; do
-    if ! ls "$STORE/skills/${base}__from-scratch__s2__"* >/dev/null 2>&1; then
-      $PY -m skill_builder mode=train task=$base force=true $ARGS
-    fi
-  done
   for pair in peg-insert-side-v3:pick-place-v3 peg-insert-side-v3:push-v3 \
     window-close-v3:window-open-v3 window-close-v3:door-open-v3; do
-    $PY -m skill_builder mode=transfer base=${pair%%:*} target=${pair##*:} $ARGS
+    base=${pair%%:*} target=${pair##*:}
+    [ -e "$STORE/runs/${base}__${target}/seed2/record.json" ] && continue  # measured already
+    if ! ls "$STORE/skills/${base}__from-scratch__s2__"* >/dev/null 2>&1; then
+      $PY -m skill_builder mode=train task="$base" force=true $ARGS
+    fi
+    $PY -m skill_builder mode=transfer base="$base" target="$target" $ARGS
   done
 }
 
