@@ -19,6 +19,7 @@ from skill_builder.plan.race import (
     full_spent,
     measurement_value,
     next_measurement,
+    next_measurements,
     race_steps,
     run_race,
     tree_confidence,
@@ -137,6 +138,9 @@ def test_the_seed_rule_asks_for_the_edge_whose_next_seed_can_change_the_tree() -
     assert (base, target) in doubt.pivotal and seed == 1 and "expected to lower the plan's total" in why
     gain = measurement_value(records, TASKS, weights, (base, target), 1, SeedRule())
     assert gain > 0 and all(measurement_value(records, TASKS, weights, e, 1, SeedRule()) <= gain for e in doubt.pivotal)
+    # with jobs to fill, the most valuable edges in doubt, each once, the best first
+    picks = next_measurements(records, TASKS, weights, SeedRule(min_gain=0.0), everything, n=len(everything))
+    assert picks[0][:2] == (base, target) and len({p[:2] for p in picks}) == len(picks) <= len(doubt.pivotal)
     # a measurement no outcome of which can change the tree is worth nothing
     assert measurement_value(records, TASKS, weights, ("b", "a"), 1, SeedRule()) <= gain
     # not worth its least gain, or nothing left to measure where the doubt lies: no measurement

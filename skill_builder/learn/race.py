@@ -33,7 +33,7 @@ from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jobs, scratch_reached, stage_progress
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
-from skill_builder.plan.race import SeedRule, Weights, curve_signal, mean_signal, next_measurement
+from skill_builder.plan.race import SeedRule, Weights, curve_signal, mean_signal, next_measurements
 from skill_builder.store.layout import run_dir, scratch_dirs
 from skill_builder.store.records import (
     OUTRUN,
@@ -130,24 +130,26 @@ def add_seeds(
     tracking: Any = None,
     jobs: int = 1,
 ) -> None:
-    """Measure one run at a time where it can change the tree (plan/race.py SeedRule), each to
-    its end, its record saying why, until no run is worth it or the budget is spent; the tree's
-    censored runs are carried on after each."""
+    """Measure where a run can change the tree (plan/race.py SeedRule): the `jobs` most valuable
+    edges at a time, each run to its end, its record saying why, until no run is worth it or the
+    budget is spent; the tree's censored runs are carried on after each round."""
     spent = 0
     while rule.budget is None or spent < rule.budget:
-        pick = next_measurement(planning_records(settings.store), settings.tasks, weights_of, rule, open_now())
-        if pick is None:
+        records = planning_records(settings.store)
+        picks = next_measurements(records, settings.tasks, weights_of, rule, open_now(), n=max(jobs, 1))
+        if not picks:
             log.info(
                 "race: no further seed is expected to lower the plan's total by %.1f%% or more", 100 * rule.min_gain
             )
             return
-        base, target, seed, why = pick
-        folder = run_dir(settings.store, base, target, seed)
-        log.info("race: %s->%s seed %d: %s", base, target, seed, why)
-        _advance(settings, [(base, target, seed, None)], _store_call, tracking, jobs)
-        record = read_record(folder)
-        write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
-        spent += record.env_steps  # a new seed: open_runs offers no run already recorded
+        for base, target, seed, why in picks:
+            log.info("race: %s->%s seed %d: %s", base, target, seed, why)
+        _advance(settings, [(b, t, s, None) for b, t, s, _ in picks], _store_call, tracking, jobs)
+        for base, target, seed, why in picks:  # new seeds: open_runs offers no run already recorded
+            folder = run_dir(settings.store, base, target, seed)
+            record = read_record(folder)
+            write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
+            spent += record.env_steps
         verify(settings, tree_runs, _store_call, tracking, jobs)
 
 

@@ -315,6 +315,35 @@ def measurement_value(
     return gain / rule.samples
 
 
+def next_measurements(
+    records: Sequence[RunRecord],
+    tasks: Sequence[str],
+    weights_of: Weights,
+    rule: SeedRule,
+    open_runs: dict[tuple[str, str], list[int]],
+    n: int = 1,
+) -> list[tuple[str, str, int, str]]:
+    """(base, target, seed, why) of the runs to measure next: the `n` most valuable edges in doubt
+    (an edge in doubt tells the chosen tree from a drawn cheapest tree), each worth its `min_gain`
+    and more than nothing; none when no edge with a run left to measure is. `open_runs`: per
+    edge, the seeds it may still measure, the first one next."""
+    confidence = tree_confidence(records, tasks, weights_of(list(records)), rule)
+    doubt = [e for e in confidence.pivotal if open_runs.get(e)]
+    values = {e: measurement_value(records, tasks, weights_of, e, open_runs[e][0], rule) for e in doubt}
+    worth = sorted((e for e, v in values.items() if v > 0 and v >= rule.min_gain), key=lambda e: (-values[e], e))
+    return [
+        (
+            base,
+            target,
+            open_runs[(base, target)][0],
+            f"extra seed: measuring {base}->{target} again is expected to lower the plan's total by "
+            f"{values[(base, target)]:.1%} (at least {rule.min_gain:.1%} asked); the tree is cheapest in "
+            f"{confidence.probability:.0%} of {rule.draws} posterior draws",
+        )
+        for base, target in worth[:n]
+    ]
+
+
 def next_measurement(
     records: Sequence[RunRecord],
     tasks: Sequence[str],
@@ -322,18 +351,6 @@ def next_measurement(
     rule: SeedRule,
     open_runs: dict[tuple[str, str], list[int]],
 ) -> tuple[str, str, int, str] | None:
-    """(base, target, seed, why) of the run to measure next, or None: no edge in doubt (one that
-    tells the chosen tree from a drawn cheapest tree) with a run left to measure is worth its
-    `min_gain`. `open_runs`: per edge, the seeds it may still measure, the first one next."""
-    confidence = tree_confidence(records, tasks, weights_of(list(records)), rule)
-    doubt = [e for e in confidence.pivotal if open_runs.get(e)]
-    values = {e: measurement_value(records, tasks, weights_of, e, open_runs[e][0], rule) for e in doubt}
-    if not values or max(values.values()) <= 0 or max(values.values()) < rule.min_gain:
-        return None
-    base, target = max(sorted(values), key=lambda e: values[e])
-    why = (
-        f"extra seed: measuring {base}->{target} again is expected to lower the plan's total by "
-        f"{values[(base, target)]:.1%} (at least {rule.min_gain:.1%} asked); the tree is cheapest in "
-        f"{confidence.probability:.0%} of {rule.draws} posterior draws"
-    )
-    return base, target, open_runs[(base, target)][0], why
+    """The one run to measure next (`next_measurements` with n = 1), or None."""
+    picks = next_measurements(records, tasks, weights_of, rule, open_runs)
+    return picks[0] if picks else None
