@@ -123,14 +123,14 @@ class Model:
     def draw_attempt(self, base: str, target: str, scratch: float, rng: np.random.Generator) -> tuple[bool, float]:
         """One more attempt of the edge, drawn from what the records say of it (an edge never run
         has the pooled prior): whether it succeeds, and the env steps it pays."""
-        self.edges.setdefault((base, target), EdgeModel(0, 0, [], []))
-        success = bool(rng.random() < self._p(self.edges[(base, target)], rng))
+        edge = self.edges.get((base, target), EdgeModel(0, 0, [], []))
+        success = bool(rng.random() < self._p(edge, rng))
         return success, self._pay(base, target, success, float(rng.random()), scratch)
 
     def _pay(self, base: str, target: str, success: bool, pick: float, scratch: float) -> float:
         """The steps an attempt of the edge pays: one of its recorded successes (or failures),
         the one at `pick` in [0, 1); an edge with none borrows the store's ratios to scratch."""
-        e = self.edges[(base, target)]
+        e = self.edges.get((base, target), EdgeModel(0, 0, [], []))
         own = e.costs if success else e.failures
         if own:
             return float(own[int(pick * len(own))])
