@@ -134,6 +134,8 @@ def test_a_library_run_with_the_race_measures_only_what_the_race_asks_for(source
     # the plan learns drawer-close from scratch (the tree stands on no stopped run)
     assert (record.outcome, record.env_steps, parent) == ("outrun", 2000, "scratch")
     assert record.stopped_by == "behind the scratch curve at 2,000 env steps"
+    # the seed rule looked, planned with the held task in the root, and found nothing worth a seed
+    assert "no further seed is expected to lower the plan's total" in result.stdout + result.stderr
 
 
 def test_a_library_skill_is_the_base_the_plan_gives_it(source, tmp_path) -> None:

@@ -260,9 +260,9 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     from dataclasses import replace
 
     from skill_builder.learn.jobs import run_scratch
-    from skill_builder.learn.race import add_seeds, open_runs
+    from skill_builder.learn.race import Extra, add_seeds, open_runs
     from skill_builder.plan.costs import fill_scratch
-    from skill_builder.store.records import read_record
+    from skill_builder.store.records import planning_records, read_record
 
     from .conftest import copy_store, tiny_settings
 
@@ -288,9 +288,8 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
 
     edges = [(b, t) for t in pair for b in pair if b != t]
     assert open_runs(settings, edges, [0, 1]) == {e: [1] for e in edges}
-    add_seeds(
-        settings, SeedRule(min_gain=0.0, budget=1), weights, lambda: open_runs(settings, edges, [0, 1]), lambda _: []
-    )
+    extra = Extra(lambda: planning_records(store), weights, lambda: open_runs(settings, edges, [0, 1]))
+    add_seeds(settings, SeedRule(min_gain=0.0, budget=1), extra, lambda _: [])
     extra = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
     assert len(extra) == 1, "the budget of one env step allows one extra run"
     assert extra[0].outcome not in ("paused", OUTRUN) and "extra seed" in extra[0].scheduled_by

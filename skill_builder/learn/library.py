@@ -450,9 +450,14 @@ def race_missing_costs(
         weights = planning_costs(settings, bases, held, cost_model)
         tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in held})
         edges = [(bases[b].label if b in bases else b, t) for t, b in tree.parent.items() if t in new and b != SCRATCH]
-        return [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)]
+        runs = [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)]
+        # with the posterior rule, the tree stands on the runs it has; the rule adds seeds
+        posterior = race.extra_seeds == "posterior"
+        return [r for r in runs if (run_dir(settings.store, *r) / "record.json").exists()] if posterior else runs
 
     verify(settings, tree_runs, call, tracking, jobs)
+    if race.extra_seeds == "posterior":
+        _library_seeds(settings, bases, held, new, seeds, race, cost_model, call, tree_runs, tracking, jobs)
     log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
     measured = recorded()
     full = len(settings.tasks) ** 2 * len(seeds)
@@ -515,6 +520,43 @@ def _job(settings: Settings, kind: str, base: Any, target: str, seed: int, track
     return run_tracked(fn, args, name, tags, tracking)
 
 
+def _library_seeds(
+    settings: Settings,
+    bases: dict[str, LibrarySkill],
+    held: list[str],
+    new: list[str],
+    seeds: list[int],
+    race: RaceConfig,
+    cost_model: str,
+    call: Any,
+    tree_runs: Any,
+    tracking: Any,
+    jobs: int,
+) -> None:
+    """The posterior rule's extra seeds into the new tasks (learn/race.py add_seeds), planned on
+    the records in task names with the held tasks in the root."""
+    from skill_builder.learn.race import Extra, add_seeds, clonable, open_runs, seed_rule
+
+    labels = {t: skill.label for t, skill in bases.items()}
+
+    def label(base: str) -> str:
+        return labels.get(base, base)
+
+    def can_clone(base: str, seed: int) -> bool:
+        return base in bases or clonable(settings, base, seed)
+
+    pairs = [(b, t) for t in new for b in [*bases, *new] if b != t]
+    extra = Extra(
+        records=lambda: library_records(settings, bases, held),
+        weights=lambda recs: library_weights(settings, recs, held, cost_model),
+        open_runs=lambda: open_runs(settings, pairs, seeds, label, can_clone),
+        call=call,
+        label=label,
+        held=tuple(held),
+    )
+    add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
+
+
 def planning_costs(
     settings: Settings,
     bases: dict[str, LibrarySkill],
@@ -524,10 +566,21 @@ def planning_costs(
     """The planner's weights for a run whose `learned` tasks hold their own skills: the rows of
     the tasks in `bases` come from the transfers measured from those skills, the store's
     transfers from any learned task are left out."""
-    from skill_builder.plan.costs import edge_costs, with_bases
+    return library_weights(settings, library_records(settings, bases, learned), learned, model)
+
+
+def library_records(settings: Settings, bases: dict[str, LibrarySkill], learned: list[str]) -> list[RunRecord]:
+    """The store's records in task names: a transfer from a held skill reads as one from its task,
+    the store's own transfers from a learned task are left out."""
+    from skill_builder.plan.costs import with_bases
     from skill_builder.store.records import planning_records
 
-    records = planning_records(settings.store)
-    records = with_bases(records, {s.label: t for t, s in bases.items()}, drop=learned)
+    return with_bases(planning_records(settings.store), {s.label: t for t, s in bases.items()}, drop=learned)
+
+
+def library_weights(settings: Settings, records: list[RunRecord], learned: list[str], model: str) -> pd.DataFrame:
+    """The planner's weights on `records` (task names), every task not learned with a scratch cost."""
+    from skill_builder.plan.costs import edge_costs
+
     weights = edge_costs(records, settings.tasks, model, settings.budget.threshold, float(settings.budget.max_steps))
     return fill_scratch(weights, settings.budget.max_steps, [t for t in settings.tasks if t not in learned])

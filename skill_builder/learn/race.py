@@ -101,56 +101,79 @@ def ensure_race(
 
     verify(settings, tree_runs, _store_call, tracking, jobs)
     if posterior:
-        rule = SeedRule(min_gain=race.min_gain, budget=race.extra_steps)
         pairs = [(b, t) for t in settings.tasks for b in settings.tasks if b != t]
-        add_seeds(settings, rule, weights_of, lambda: open_runs(settings, pairs, seeds), tree_runs, tracking, jobs)
+        extra = Extra(lambda: planning_records(settings.store), weights_of, lambda: open_runs(settings, pairs, seeds))
+        add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
     log_spent(settings, seeds, len(settings.tasks) * (len(settings.tasks) - 1))
     return optimal_tree()
 
 
-def open_runs(settings: Settings, pairs: list[tuple[str, str]], seeds: list[int]) -> dict[tuple[str, str], list[int]]:
+def seed_rule(race: RaceConfig) -> SeedRule:
+    """The extra-seed rule of the race's settings."""
+    return SeedRule(min_gain=race.min_gain, budget=race.extra_steps)
+
+
+def open_runs(
+    settings: Settings,
+    pairs: list[tuple[str, str]],
+    seeds: list[int],
+    label: Callable[[str], str] = lambda base: base,
+    can_clone: Callable[[str, int], bool] | None = None,
+) -> dict[tuple[str, str], list[int]]:
     """Per edge measured to its end so far (none of its runs stopped by the race), the seeds not
-    run yet, of a base skill the transfers may clone."""
+    run yet, of a base skill the transfers may clone (`label`: the base's name in the runs)."""
+    can_clone = can_clone or (lambda base, seed: clonable(settings, base, seed))
     out: dict[tuple[str, str], list[int]] = {}
     for base, target in pairs:
-        ran = [s for s in seeds if _recorded(settings, base, target, s)]
-        if ran and not any(_censored(settings, base, target, s) for s in ran):
-            new = [s for s in seeds if s not in ran and clonable(settings, base, s)]
+        ran = [s for s in seeds if _recorded(settings, label(base), target, s)]
+        if ran and not any(_censored(settings, label(base), target, s) for s in ran):
+            new = [s for s in seeds if s not in ran and can_clone(base, s)]
             if new:
                 out[(base, target)] = new
     return out
 
 
+@dataclass
+class Extra:
+    """What the seed rule needs of one race: the records and the weights it plans on (in task
+    names), the runs it may still measure, how a pick becomes a job (`call`, with `label`: the
+    base's name in the store's runs) and the tasks already held."""
+
+    records: Callable[[], list[RunRecord]]
+    weights: Weights
+    open_runs: Callable[[], dict[tuple[str, str], list[int]]]
+    call: Call = field(default=_store_call)
+    label: Callable[[str], str] = field(default=lambda base: base)
+    held: tuple[str, ...] = ()
+
+
 def add_seeds(
-    settings: Settings,
-    rule: SeedRule,
-    weights_of: Weights,
-    open_now: Callable[[], dict[tuple[str, str], list[int]]],
-    tree_runs: TreeRuns,
-    tracking: Any = None,
-    jobs: int = 1,
+    settings: Settings, rule: SeedRule, extra: Extra, tree_runs: TreeRuns, tracking: Any = None, jobs: int = 1
 ) -> None:
     """Measure where a run can change the tree (plan/race.py SeedRule): the `jobs` most valuable
     edges at a time, each run to its end, its record saying why, until no run is worth it or the
     budget is spent; the tree's censored runs are carried on after each round."""
     spent = 0
     while rule.budget is None or spent < rule.budget:
-        records = planning_records(settings.store)
-        picks = next_measurements(records, settings.tasks, weights_of, rule, open_now(), n=max(jobs, 1))
+        jobs_n = max(jobs, 1)
+        picks = next_measurements(
+            extra.records(), settings.tasks, extra.weights, rule, extra.open_runs(), jobs_n, extra.held
+        )
         if not picks:
             log.info(
                 "race: no further seed is expected to lower the plan's total by %.1f%% or more", 100 * rule.min_gain
             )
             return
-        for base, target, seed, why in picks:
+        runs = [(extra.label(b), t, s, why) for b, t, s, why in picks]
+        for base, target, seed, why in runs:
             log.info("race: %s->%s seed %d: %s", base, target, seed, why)
-        _advance(settings, [(b, t, s, None) for b, t, s, _ in picks], _store_call, tracking, jobs)
-        for base, target, seed, why in picks:  # new seeds: open_runs offers no run already recorded
+        _advance(settings, [(b, t, s, None) for b, t, s, _ in runs], extra.call, tracking, jobs)
+        for base, target, seed, why in runs:  # new seeds: open_runs offers no run already recorded
             folder = run_dir(settings.store, base, target, seed)
             record = read_record(folder)
             write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
             spent += record.env_steps
-        verify(settings, tree_runs, _store_call, tracking, jobs)
+        verify(settings, tree_runs, extra.call, tracking, jobs)
 
 
 def run_races(

@@ -258,24 +258,35 @@ class Confidence:
     pivotal: dict[tuple[str, str], float]  # edge -> the expected regret of the draws where it tells the trees apart
 
 
-def _total(parent: dict[str, str], weights: pd.DataFrame) -> float:
-    return float(sum(weights.at[base, target] for target, base in parent.items()))
+def _total(parent: dict[str, str], weights: pd.DataFrame, held: Sequence[str] = ()) -> float:
+    """A tree's total on `weights`: the weights of its edges into the tasks not `held`."""
+    return float(sum(weights.at[base, target] for target, base in parent.items() if target not in held))
+
+
+def _optimal(weights: pd.DataFrame, tasks: Sequence[str], held: Sequence[str]) -> Curriculum:
+    """The optimal tree; `held` tasks are learned already (a library's), fixed in the root."""
+    return plan(weights, "optimal", tasks=list(tasks), learned={h: SCRATCH for h in held})
 
 
 def tree_confidence(
-    records: Sequence[RunRecord], tasks: Sequence[str], weights: pd.DataFrame, rule: SeedRule
+    records: Sequence[RunRecord],
+    tasks: Sequence[str],
+    weights: pd.DataFrame,
+    rule: SeedRule,
+    held: Sequence[str] = (),
 ) -> Confidence:
-    """The optimal tree on `weights` and how often it stays cheapest on the posterior's draws."""
+    """The optimal tree on `weights` and how often it stays cheapest on the posterior's draws
+    (`held`: tasks learned already, whose skills are bases only)."""
     tasks = list(tasks)
-    tree = plan(weights, "optimal", tasks=tasks)
+    tree = _optimal(weights, tasks, held)
     model = Model(records, tasks, rule.prior_strength)
     rng = np.random.default_rng(rule.seed)
     mine = {(b, t) for t, b in tree.parent.items() if b != SCRATCH}
     near, loss, apart = 0, 0.0, Counter[tuple[str, str]]()
     for _ in range(rule.draws):
         drawn = model.drawn_weights(weights, rng, cost_noise=True)
-        best = plan(drawn, "optimal", tasks=tasks)
-        regret = _total(tree.parent, drawn) / _total(best.parent, drawn) - 1
+        best = _optimal(drawn, tasks, held)
+        regret = _total(tree.parent, drawn, held) / _total(best.parent, drawn, held) - 1
         near += regret <= 1e-9
         loss += regret
         for edge in mine ^ {(b, t) for t, b in best.parent.items() if b != SCRATCH}:
@@ -293,13 +304,14 @@ def measurement_value(
     edge: tuple[str, str],
     seed: int,
     rule: SeedRule,
+    held: Sequence[str] = (),
 ) -> float:
     """The expected drop of the plan's total (a share of it) from measuring `edge` on a new
     `seed`: its run drawn from the posterior `rule.samples` times, the tree planned again on each,
     the old tree's total against the new one's."""
     tasks = list(tasks)
     base, target = edge
-    now = plan(weights_of(list(records)), "optimal", tasks=tasks)
+    now = _optimal(weights_of(list(records)), tasks, held)
     model = Model(records, tasks, rule.prior_strength)
     scratch = float(weights_of(list(records)).at[SCRATCH, target])
     threshold = records[0].threshold if records else 0.9
@@ -310,8 +322,8 @@ def measurement_value(
         outcome = "success" if success else "capped"
         drawn = RunRecord(target, base, seed, outcome, int(steps) if success else None, int(steps), threshold)
         weights = weights_of([*records, drawn])
-        after = plan(weights, "optimal", tasks=tasks)
-        gain += _total(now.parent, weights) / _total(after.parent, weights) - 1
+        after = _optimal(weights, tasks, held)
+        gain += _total(now.parent, weights, held) / _total(after.parent, weights, held) - 1
     return gain / rule.samples
 
 
@@ -322,14 +334,15 @@ def next_measurements(
     rule: SeedRule,
     open_runs: dict[tuple[str, str], list[int]],
     n: int = 1,
+    held: Sequence[str] = (),
 ) -> list[tuple[str, str, int, str]]:
     """(base, target, seed, why) of the runs to measure next: the `n` most valuable edges in doubt
     (an edge in doubt tells the chosen tree from a drawn cheapest tree), each worth its `min_gain`
     and more than nothing; none when no edge with a run left to measure is. `open_runs`: per
     edge, the seeds it may still measure, the first one next."""
-    confidence = tree_confidence(records, tasks, weights_of(list(records)), rule)
+    confidence = tree_confidence(records, tasks, weights_of(list(records)), rule, held)
     doubt = [e for e in confidence.pivotal if open_runs.get(e)]
-    values = {e: measurement_value(records, tasks, weights_of, e, open_runs[e][0], rule) for e in doubt}
+    values = {e: measurement_value(records, tasks, weights_of, e, open_runs[e][0], rule, held) for e in doubt}
     worth = sorted((e for e, v in values.items() if v > 0 and v >= rule.min_gain), key=lambda e: (-values[e], e))
     return [
         (
