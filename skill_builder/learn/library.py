@@ -421,7 +421,7 @@ def race_missing_costs(
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    from skill_builder.learn.race import Race, clonable, log_spent, run_races, verify
+    from skill_builder.learn.race import Race, add_seeds, clonable, log_spent, run_races, seed_rule, verify
 
     scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
     scratch_todo = _missing(settings, scratch)
@@ -457,7 +457,8 @@ def race_missing_costs(
 
     verify(settings, tree_runs, call, tracking, jobs)
     if race.extra_seeds == "posterior":
-        _library_seeds(settings, bases, held, new, seeds, race, cost_model, call, tree_runs, tracking, jobs)
+        extra = _library_extra(settings, bases, held, new, seeds, cost_model, call)
+        add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
     log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
     measured = recorded()
     full = len(settings.tasks) ** 2 * len(seeds)
@@ -520,22 +521,18 @@ def _job(settings: Settings, kind: str, base: Any, target: str, seed: int, track
     return run_tracked(fn, args, name, tags, tracking)
 
 
-def _library_seeds(
+def _library_extra(
     settings: Settings,
     bases: dict[str, LibrarySkill],
     held: list[str],
     new: list[str],
     seeds: list[int],
-    race: RaceConfig,
-    cost_model: str,
+    model: str,
     call: Any,
-    tree_runs: Any,
-    tracking: Any,
-    jobs: int,
-) -> None:
-    """The posterior rule's extra seeds into the new tasks (learn/race.py add_seeds), planned on
-    the records in task names with the held tasks in the root."""
-    from skill_builder.learn.race import Extra, add_seeds, clonable, open_runs, seed_rule
+) -> Any:
+    """What the posterior rule needs to add seeds into the new tasks (learn/race.py Extra): the
+    records in task names, the held tasks in the root, a held skill's runs under its label."""
+    from skill_builder.learn.race import Extra, clonable, open_runs
 
     labels = {t: skill.label for t, skill in bases.items()}
 
@@ -546,15 +543,14 @@ def _library_seeds(
         return base in bases or clonable(settings, base, seed)
 
     pairs = [(b, t) for t in new for b in [*bases, *new] if b != t]
-    extra = Extra(
+    return Extra(
         records=lambda: library_records(settings, bases, held),
-        weights=lambda recs: library_weights(settings, recs, held, cost_model),
+        weights=lambda recs: library_weights(settings, recs, held, model),
         open_runs=lambda: open_runs(settings, pairs, seeds, label, can_clone),
         call=call,
         label=label,
         held=tuple(held),
     )
-    add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
 
 
 def planning_costs(
