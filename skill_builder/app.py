@@ -174,9 +174,18 @@ def mode_matrix(cfg: DictConfig) -> None:
 
 
 def planning_weights(cfg: DictConfig, records: list[Any], tasks: list[str]) -> Any:
-    """The planner's weight matrix from run records under `curriculum.cost_model`."""
+    """The planner's weight matrix from run records under `curriculum.cost_model` (with a warning
+    when the records come from more than one kind of CPU: they are samples, not replays)."""
     from skill_builder.plan.costs import edge_costs
+    from skill_builder.store.machine import machine_types
 
+    if len(kinds := machine_types(records)) > 1:
+        log.warning(
+            "the plan's records were made on %d CPU types (%s): runs replay bit for bit only on their own "
+            "(docs/operations.md, Determinism)",
+            len(kinds),
+            "; ".join(kinds),
+        )
     return edge_costs(
         records, tasks, cfg.curriculum.cost_model, float(cfg.budget.threshold), float(cfg.budget.max_steps)
     )

@@ -287,3 +287,24 @@ def test_pairs_csv_round_trip(tmp_path) -> None:
     assert back.set_index(["base", "target"]).loc[(R, P), "p"] == 0.5
     probs = probability_matrix(pairs, TASKS)
     assert probs.loc[R, P] == 0.5 and probs.loc[P, R] == 0 and np.isnan(probs.loc[P, P])
+
+
+def test_a_plan_on_records_from_two_cpu_types_says_so(caplog) -> None:
+    """Runs replay bit for bit only on the CPU type they were made on: a plan that mixes two says so."""
+    from omegaconf import OmegaConf
+
+    from skill_builder.app import planning_weights
+
+    cfg = OmegaConf.create(
+        {"curriculum": {"cost_model": "expected"}, "budget": {"threshold": 0.9, "max_steps": 10_000}}
+    )
+    xeon, epyc = ({"cpu_model": name} for name in ("Intel(R) Xeon(R) Processor", "AMD EPYC"))
+    records = [rec(SCRATCH, R, 0, "success", 4000, 4000), rec(SCRATCH, P, 0, "success", 6000, 6000)]
+    records[0].machine = xeon
+    with caplog.at_level("WARNING"):
+        planning_weights(cfg, records, [R, P])
+    assert "CPU types" not in caplog.text  # one type (and a record from before the field)
+    records[1].machine = epyc
+    with caplog.at_level("WARNING"):
+        planning_weights(cfg, records, [R, P])
+    assert "made on 2 CPU types (AMD EPYC; Intel(R) Xeon(R) Processor)" in caplog.text

@@ -63,3 +63,8 @@ def machine_info(packages: tuple[str, ...] = VERSIONED) -> dict[str, Any]:
         "thread_env": {v: os.environ.get(v) for v in THREAD_VARS},
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
+
+
+def machine_types(records: list[Any]) -> list[str]:
+    """The distinct CPU models the run records name (records from before the field name none)."""
+    return sorted({r.machine["cpu_model"] for r in records if r.machine and r.machine.get("cpu_model")})
