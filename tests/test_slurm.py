@@ -97,6 +97,7 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
         "budget.max_steps=40000",
         "budget.checkpoint_every=2000",
         "budget.threshold=1.0",
+        "budget.success_window=40",  # 1.0 over 40 episodes: out of a tiny policy's reach (over 4 it is not)
         "seed=0",
         f"store={store}",
         f"outputs={tmp_path / 'o'}",
