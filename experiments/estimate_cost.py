@@ -83,22 +83,20 @@ def ratios(store: Path) -> dict[str, float]:
     return {"transfer": float(np.mean(transfers)), "continual": float(np.mean(continual)) if continual else 1.0}
 
 
-def measured_scratch(store: Path, max_steps: float) -> tuple[float, float, int]:
-    """(env steps of every scratch run, the mean over tasks of a task's mean scratch cost, tasks)
-    of a store of measured scratch runs; a run that never reached the threshold is charged the
-    whole `max_steps`."""
+def measured_scratch(store: Path, max_steps: float) -> tuple[float, int]:
+    """(the mean over tasks of a task's mean scratch cost, tasks) of a store of measured scratch
+    runs; a run that never reached the threshold is charged the whole `max_steps`."""
     records = [r for r in load_records(store)[0] if r.base == SCRATCH]
     if not records:
         raise SystemExit(f"no scratch records in {store}")
-    spent = [float(r.cost) if r.cost is not None else max_steps for r in records]
     tasks = sorted({r.task for r in records})
-    per_task = [np.mean([c for c, r in zip(spent, records, strict=True) if r.task == t]) for t in tasks]
-    return float(sum(spent)), float(np.mean(per_task)), len(tasks)
+    per_task = [np.mean([r.cost if r.cost is not None else max_steps for r in records if r.task == t]) for t in tasks]
+    return float(np.mean(per_task)), len(tasks)
 
 
 def cost_rows(args: argparse.Namespace) -> list[tuple[str, int, float]]:
     """(stage, runs, env steps) from MT10's measured scratch costs and the study's ratios."""
-    _, per_task, n = measured_scratch(args.scratch_from, args.max_steps)
+    per_task, n = measured_scratch(args.scratch_from, args.max_steps)
     ratio, s = ratios(args.store), args.seeds
     print(
         f"study ratios: a transfer {ratio['transfer']:.2f} x its target's scratch cost, a continual run "

@@ -154,9 +154,9 @@ class RaceConfig:
     factor: float = 2.0
     vs_scratch: bool = True  # an arm below the target's scratch curve at a rung stops too
     first_seeds: int = 1  # seeds raced at first; an edge's other seeds are measured once the tree needs it
-    # where the other seeds go: tree (every seed of each edge the tree stands on) | posterior (one
-    # run at a time, where its outcome drawn from the edges' posteriors is expected to lower the
-    # plan's total by min_gain or more, until extra_steps env steps are spent; plan/race.py SeedRule)
+    # where the other seeds go: tree (every seed of each edge the tree stands on) | posterior (up to
+    # `jobs` runs at a time, each where its outcome drawn from the edges' posteriors is expected to
+    # lower the plan's total by min_gain or more, until extra_steps env steps are spent; SeedRule)
     extra_seeds: str = "posterior"
     min_gain: float = 0.01
     extra_steps: int | None = None

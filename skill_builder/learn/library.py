@@ -421,7 +421,7 @@ def race_missing_costs(
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    from skill_builder.learn.race import Race, add_seeds, clonable, log_spent, run_races, seed_rule, verify
+    from skill_builder.learn.race import Race, add_seeds, clonable, log_spent, run_races, seed_rule, standing, verify
 
     scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
     scratch_todo = _missing(settings, scratch)
@@ -450,10 +450,9 @@ def race_missing_costs(
         weights = planning_costs(settings, bases, held, cost_model)
         tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in held})
         edges = [(bases[b].label if b in bases else b, t) for t, b in tree.parent.items() if t in new and b != SCRATCH]
-        runs = [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)]
-        # with the posterior rule, the tree stands on the runs it has; the rule adds seeds
-        posterior = race.extra_seeds == "posterior"
-        return [r for r in runs if (run_dir(settings.store, *r) / "record.json").exists()] if posterior else runs
+        return standing(
+            settings, [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)], race
+        )
 
     verify(settings, tree_runs, call, tracking, jobs)
     if race.extra_seeds == "posterior":

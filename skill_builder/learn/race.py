@@ -12,8 +12,10 @@ stops there with its checkpoint and later goes on from it). At each rung:
   and with `race.vs_scratch` so does every arm below the target's scratch curve at the rung.
 
 A stopped run is `outrun` (censored, resumable; its record says why). Then the optimal tree is
-planned on the records, and every edge of it with a censored run, or a seed not raced, is run to
-its end, and the tree planned again, until it stands on complete runs. The races' rungs for all
+planned on the records, and every edge of it with a censored run is run to its end, and the tree
+planned again, until it stands on complete runs. The other seeds go where they can change the tree
+(`race.extra_seeds=posterior`, `add_seeds`: plan/race.py's SeedRule), or with `tree` to every edge
+the tree chooses, measured like the censored ones. The races' rungs for all
 targets run together, `jobs` at a time. Every decision is a function of the records, so a killed
 race resumes: the runs already at a rung are reused and the same decisions are taken again.
 """
@@ -91,21 +93,24 @@ def ensure_race(
     def optimal_tree() -> Curriculum:
         return plan(weights_of(planning_records(settings.store)), "optimal", tasks=settings.tasks)
 
-    posterior = race.extra_seeds == "posterior"
-
     def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
         edges = [(b, t) for t, b in optimal_tree().parent.items() if b != SCRATCH]
-        runs = [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)]
-        # with the posterior rule, the tree stands on the runs it has; the rule adds seeds
-        return [r for r in runs if (run_dir(settings.store, *r) / "record.json").exists()] if posterior else runs
+        return standing(settings, [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)], race)
 
     verify(settings, tree_runs, _store_call, tracking, jobs)
-    if posterior:
+    if race.extra_seeds == "posterior":
         pairs = [(b, t) for t in settings.tasks for b in settings.tasks if b != t]
         extra = Extra(lambda: planning_records(settings.store), weights_of, lambda: open_runs(settings, pairs, seeds))
         add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
     log_spent(settings, seeds, len(settings.tasks) * (len(settings.tasks) - 1))
     return optimal_tree()
+
+
+def standing(settings: Settings, runs: list[tuple[str, str, int]], race: RaceConfig) -> list[tuple[str, str, int]]:
+    """Of the (base as recorded, target, seed) runs of the tree's edges, those it must stand on
+    complete: every one under the tree rule; under the posterior rule only those already run
+    (the rule decides which new seeds are worth running)."""
+    return [r for r in runs if has_record(settings, *r)] if race.extra_seeds == "posterior" else runs
 
 
 def seed_rule(race: RaceConfig) -> SeedRule:
@@ -125,7 +130,7 @@ def open_runs(
     can_clone = can_clone or (lambda base, seed: clonable(settings, base, seed))
     out: dict[tuple[str, str], list[int]] = {}
     for base, target in pairs:
-        ran = [s for s in seeds if _recorded(settings, label(base), target, s)]
+        ran = [s for s in seeds if has_record(settings, label(base), target, s)]
         if ran and not any(_censored(settings, label(base), target, s) for s in ran):
             new = [s for s in seeds if s not in ran and can_clone(base, s)]
             if new:
@@ -153,11 +158,10 @@ def add_seeds(
     """Measure where a run can change the tree (plan/race.py SeedRule): the `jobs` most valuable
     edges at a time, each run to its end, its record saying why, until no run is worth it or the
     budget is spent; the tree's censored runs are carried on after each round."""
-    spent = 0
+    spent, n = 0, max(jobs, 1)
     while rule.budget is None or spent < rule.budget:
-        jobs_n = max(jobs, 1)
         picks = next_measurements(
-            extra.records(), settings.tasks, extra.weights, rule, extra.open_runs(), jobs_n, extra.held
+            extra.records(), settings.tasks, extra.weights, rule, extra.open_runs(), n, extra.held
         )
         if not picks:
             log.info(
@@ -290,7 +294,8 @@ def clonable(settings: Settings, base: str, seed: int) -> bool:
     return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
 
 
-def _recorded(settings: Settings, base: str, target: str, seed: int) -> bool:
+def has_record(settings: Settings, base: str, target: str, seed: int) -> bool:
+    """Whether the run (base as recorded, target, seed) has a record in the store."""
     return (run_dir(settings.store, base, target, seed) / "record.json").exists()
 
 

@@ -159,7 +159,7 @@ def run_race(
     With `first_seeds`, only the races of the lowest `first_seeds` transfer seeds are run at first.
     The other seeds of an edge are measured (to their end) once the tree chooses that edge, or,
     with `seeds` (a SeedRule and the planner's weights on some records), one at a time where the
-    rule says the tree's doubt lies, until it is confident or has nothing left to measure."""
+    rule values a new seed at its `min_gain` or more, until none is or its budget is spent."""
     kept = [r for r in records if r.base == SCRATCH or r.base == r.task or r.base not in tasks]
     seed_list = sorted({seed for _, seed in races(records, tasks)})
     opened = set(seed_list if first_seeds is None else seed_list[:first_seeds])
@@ -311,9 +311,10 @@ def measurement_value(
     the old tree's total against the new one's."""
     tasks = list(tasks)
     base, target = edge
-    now = _optimal(weights_of(list(records)), tasks, held)
+    current = weights_of(list(records))
+    now = _optimal(current, tasks, held)
     model = Model(records, tasks, rule.prior_strength)
-    scratch = float(weights_of(list(records)).at[SCRATCH, target])
+    scratch = float(current.at[SCRATCH, target])
     threshold = records[0].threshold if records else 0.9
     rng = np.random.default_rng([rule.seed, seed, *map(ord, base + target)])
     gain = 0.0
