@@ -129,8 +129,9 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
 
 def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path) -> None:
     """A 2-minute job of a run that needs longer: Slurm signals it 60 s before its limit, submitit's
-    checkpoint requeues it (hydra.launcher.max_num_timeout=3), and the new start resumes the run
-    from its last checkpoint."""
+    checkpoint requeues it, and the new start resumes the run from its last checkpoint. The run
+    needs about 70 s of training here; a machine 3x slower needs 4-5 starts of about 50 s each, so
+    the test allows 10 requeues (the preset's 3 would fail there although every requeue worked)."""
     store, out = tmp_path / "store", tmp_path / "o"
     args = [
         "-m",
@@ -146,6 +147,7 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
         *SLURM,
         "hydra.launcher.timeout_min=2",
         "hydra.launcher.signal_delay_s=60",
+        "hydra.launcher.max_num_timeout=10",
     ]
     launcher = _launch(args, tmp_path / "launcher.log")
     try:
@@ -154,7 +156,7 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
             assert launcher.poll() is None and time.time() < deadline, "the job was never requeued"
             time.sleep(1)
         (job,) = {p.parent.name.split("_")[0] for p in out.rglob(".submitit/*/*_submitted.pkl")}
-        deadline = time.time() + 900
+        deadline = time.time() + 1200
         while launcher.poll() is None:  # on a busy machine the job may time out again: release each requeue
             assert time.time() < deadline, "the launcher never ended"
             _start_now(job, wait=2)
