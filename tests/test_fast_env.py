@@ -97,14 +97,19 @@ def test_every_task_is_bit_identical_on_the_fast_paths(task: str) -> None:
 
 
 def test_the_fast_paths_are_switched_on_for_every_env_built() -> None:
+    from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
     from metaworld.envs import sawyer_reach_v3
     from metaworld.sawyer_xyz_env import SawyerXYZEnv
 
     fast_env.disable()
     MetaWorldTask("reach-v3", 0)
     assert sawyer_reach_v3.Rotation is Rotation and not fast_env.enabled()
+    assert SawyerXYZEnv._initialize_simulation is MujocoEnv._initialize_simulation
     fast_env.enable()
-    MetaWorldTask("reach-v3", 0)
+    one, other = MetaWorldTask("reach-v3", 0), MetaWorldTask("reach-v3", 0)
+    assert SawyerXYZEnv._initialize_simulation is fast_env._initialize_simulation
+    one._env.model.body_pos[1, 0] += 1.0  # Meta-World moves bodies of its own model: never of another env's
+    assert other._env.model.body_pos[1, 0] != one._env.model.body_pos[1, 0]
     assert fast_env.scipy_conversion_usable()  # this scipy's layout: CI fails if a new one changes it
     assert sawyer_reach_v3.Rotation is fast_env.FastRotation
     assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_env._combined_obs_no_goal

@@ -16,22 +16,29 @@ copies what is already at hand:
 - `SawyerXYZEnv.touching_object` (the grasp check of 15 tasks' rewards) walks every MuJoCo
   contact in Python, twice; here the contacts' geom ids come out as arrays and only the matching
   forces are summed, in the same order.
+- `MujocoEnv._initialize_simulation` compiles the task's XML on every env built (about 0.15 s,
+  most of an env's construction); here each XML file is compiled once per process and every env
+  gets its own copy of the compiled model (`mj_copyModel`: the same model, field for field, and
+  changes an env makes to its copy stay in that copy).
 - `DummyVecEnv.step_wait` deep-copies the info dicts and the observation buffer on every step;
   the info dicts are fresh objects each step (the env builds them), so a copy of each dict holds
   the same values, and the observation buffer is one array, copied with `np.copy`.
 
-`enable()` switches the first three on for every Meta-World env (they are module and class
+`enable()` switches the first four on for every Meta-World env (they are module and class
 attributes; `disable()` restores the originals: `experiments/bench.py` measures plain SB3 on the
-stock code that way). `ShallowInfoDummyVecEnv` is the fourth. `tests/test_fast_env.py` checks that
+stock code that way). `ShallowInfoDummyVecEnv` is the fifth. `tests/test_fast_env.py` checks that
 observations, rewards, infos and whole training runs are bit-identical with and without them.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
+import os
 import sys
 from typing import Any
 
+import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -159,14 +166,30 @@ def _touching_object(self: Any, object_geom_id: int) -> bool:
     return total[0] > 0 and total[1] > 0
 
 
-def _env_modules() -> list[Any]:
+@functools.cache
+def _compiled(path: str, mtime_ns: int) -> mujoco.MjModel:
+    """The model compiled from the XML file at `path` (as it was at `mtime_ns`); never handed out."""
+    return mujoco.MjModel.from_xml_path(path)
+
+
+def _initialize_simulation(self: Any) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """MujocoEnv._initialize_simulation with a copy of the once-compiled model for the XML file."""
+    model = copy.copy(_compiled(self.fullpath, os.stat(self.fullpath).st_mtime_ns))
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+    return model, mujoco.MjData(model)
+
+
+@functools.cache
+def _env_modules() -> tuple[Any, ...]:
+    """Meta-World's env modules that import scipy's Rotation (looked up once: a walk of sys.modules)."""
     import metaworld.envs  # noqa: F401  (loads every env module)
 
-    return [
+    return tuple(
         module
         for name, module in list(sys.modules.items())
         if name.startswith("metaworld.") and getattr(module, "Rotation", None) in (_SCIPY_ROTATION, FastRotation)
-    ]
+    )
 
 
 def install() -> None:
@@ -187,6 +210,7 @@ def enable() -> None:
     originals["touching"] = SawyerXYZEnv.__dict__["touching_object"]
     SawyerXYZEnv._get_curr_obs_combined_no_goal = _combined_obs_no_goal
     SawyerXYZEnv.touching_object = _touching_object
+    SawyerXYZEnv._initialize_simulation = _initialize_simulation  # MujocoEnv's, inherited
     originals["modules"] = _env_modules()
     if scipy_conversion_usable():
         for module in originals["modules"]:
@@ -204,6 +228,7 @@ def disable() -> None:
     originals = _state["originals"]
     SawyerXYZEnv._get_curr_obs_combined_no_goal = originals["combined"]
     SawyerXYZEnv.touching_object = originals["touching"]
+    del SawyerXYZEnv._initialize_simulation
     for module in originals["modules"]:
         module.Rotation = _SCIPY_ROTATION
     _state["enabled"] = False
