@@ -24,10 +24,15 @@ REPORTS = {
 }
 
 
+def report_args(store: str, out: Path) -> list[str]:
+    """The arguments of `python -m skill_builder` (run from the project root) for `store`'s report into `out`."""
+    return [*REPORTS[store], "mode=report", "logger=disabled", f"report_dir={out}"]
+
+
 def build(store: str, out: Path) -> None:
     """`mode=report` of `store` into `out`."""
-    args = [sys.executable, "-m", "skill_builder", *REPORTS[store], "mode=report", "logger=disabled"]
-    done = subprocess.run([*args, f"report_dir={out}"], cwd=PROJECT_ROOT, capture_output=True, text=True)
+    args = [sys.executable, "-m", "skill_builder", *report_args(store, out)]
+    done = subprocess.run(args, cwd=PROJECT_ROOT, capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f"report of {store} failed: {done.stderr.strip().splitlines()[-1:]}")
 

@@ -89,9 +89,9 @@ def cli(*args: str, timeout: float = 600, env: dict[str, str] | None = None) -> 
     )
 
 
-def cli_in_process(*args: str) -> subprocess.CompletedProcess:
+def cli_in_process(*args: str, cwd: str | Path = "/") -> subprocess.CompletedProcess:
     """Run `python -m skill_builder ARGS` in this process: its entry point (the Hydra app with the
-    one-line error report) from "/", returning what `cli` would: the exit code, stdout and stderr
+    one-line error report) from `cwd`, returning what `cli` would: the exit code, stdout and stderr
     (with the warnings a fresh interpreter prints). It saves the interpreter start, the imports
     and Meta-World's task setup (several seconds a call), so the many error checks and the
     continual, transfer, library and basic-launcher sweep runs use it; `cli` stays for what needs
@@ -109,7 +109,7 @@ def cli_in_process(*args: str) -> subprocess.CompletedProcess:
     code = 0
     try:
         with (
-            contextlib.chdir("/"),
+            contextlib.chdir(cwd),
             contextlib.redirect_stdout(out),
             contextlib.redirect_stderr(err),
             warnings.catch_warnings(),
