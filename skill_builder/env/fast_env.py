@@ -173,7 +173,7 @@ def _compiled(path: str, mtime_ns: int) -> mujoco.MjModel:
 
 
 def _initialize_simulation(self: Any) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """MujocoEnv._initialize_simulation with a copy of the once-compiled model for the XML file."""
+    """gymnasium's MujocoEnv._initialize_simulation with a copy of the once-compiled model of the XML file."""
     model = copy.copy(_compiled(self.fullpath, os.stat(self.fullpath).st_mtime_ns))
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
@@ -210,7 +210,9 @@ def enable() -> None:
     originals["touching"] = SawyerXYZEnv.__dict__["touching_object"]
     SawyerXYZEnv._get_curr_obs_combined_no_goal = _combined_obs_no_goal
     SawyerXYZEnv.touching_object = _touching_object
-    SawyerXYZEnv._initialize_simulation = _initialize_simulation  # MujocoEnv's, inherited
+    originals["simulation"] = SawyerXYZEnv.__dict__.get("_initialize_simulation")
+    if originals["simulation"] is None:  # inherited from gymnasium's MujocoEnv: only compiles the XML
+        SawyerXYZEnv._initialize_simulation = _initialize_simulation
     originals["modules"] = _env_modules()
     if scipy_conversion_usable():
         for module in originals["modules"]:
@@ -228,7 +230,8 @@ def disable() -> None:
     originals = _state["originals"]
     SawyerXYZEnv._get_curr_obs_combined_no_goal = originals["combined"]
     SawyerXYZEnv.touching_object = originals["touching"]
-    del SawyerXYZEnv._initialize_simulation
+    if originals["simulation"] is None:
+        del SawyerXYZEnv._initialize_simulation
     for module in originals["modules"]:
         module.Rotation = _SCIPY_ROTATION
     _state["enabled"] = False
