@@ -34,6 +34,8 @@ train() {
   rm -rf "$store"
   read -r wall user < <(cd "${clones[0]}" && seconds .venv/bin/python -m skill_builder mode=train \
     task=reach-v3 logger=disabled "store=$store" "outputs=$WORK/reach_outputs")
+  grep -q '"outcome": "success"' "$store/runs/scratch__reach-v3/seed0/record.json" 2>/dev/null ||
+    { echo "the reach training did not reach 0.9: $store" >&2; exit 1; }
   echo "train $wall $user" | tee -a "$LOG"
 }
 

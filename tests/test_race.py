@@ -290,6 +290,6 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     assert open_runs(settings, edges, [0, 1]) == {e: [1] for e in edges}
     extra = Extra(lambda: planning_records(store), weights, lambda: open_runs(settings, edges, [0, 1]))
     add_seeds(settings, SeedRule(min_gain=0.0, budget=1), extra, lambda _: [])
-    extra = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
-    assert len(extra) == 1, "the budget of one env step allows one extra run"
-    assert extra[0].outcome not in ("paused", OUTRUN) and "extra seed" in extra[0].scheduled_by
+    seeded = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
+    assert len(seeded) == 1, "the budget of one env step allows one extra run"
+    assert seeded[0].outcome not in ("paused", OUTRUN) and "extra seed" in seeded[0].scheduled_by

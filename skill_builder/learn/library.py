@@ -421,7 +421,17 @@ def race_missing_costs(
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    from skill_builder.learn.race import Race, add_seeds, clonable, log_spent, run_races, seed_rule, standing, verify
+    from skill_builder.learn.race import (
+        Race,
+        add_seeds,
+        clonable,
+        has_record,
+        log_spent,
+        run_races,
+        seed_rule,
+        standing,
+        verify,
+    )
 
     scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
     scratch_todo = _missing(settings, scratch)
@@ -440,7 +450,7 @@ def race_missing_costs(
 
     def recorded() -> list[tuple[str, str, int]]:
         candidates = [(b, t, s) for s in seeds for t in new for b in [*by_label, *new] if b != t]
-        return [(b, t, s) for b, t, s in candidates if (run_dir(settings.store, b, t, s) / "record.json").exists()]
+        return [(b, t, s) for b, t, s in candidates if has_record(settings, b, t, s)]
 
     before = len(recorded())
     races = [Race(t, s, arms(t, s)) for s in seeds[: race.first_seeds] for t in new]

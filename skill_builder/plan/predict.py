@@ -107,9 +107,13 @@ class Model:
             math.log(c / np.mean(e.costs)) for e in self.edges.values() if len(e.costs) >= 2 for c in e.costs
         ]
 
+    def edge(self, base: str, target: str) -> EdgeModel:
+        """What the records say of the edge (nothing, for an edge never run)."""
+        return self.edges.get((base, target), EdgeModel(0, 0, [], []))
+
     def posterior_mean(self, base: str, target: str) -> float:
         """The edge's posterior mean success probability (the pooled rate for an edge never run)."""
-        e = self.edges.get((base, target), EdgeModel(0, 0, [], []))
+        e = self.edge(base, target)
         weight = self.prior_strength + e.n
         return (self.prior_strength * self.pooled + e.k) / weight if weight > 0 else self.pooled
 
@@ -123,14 +127,13 @@ class Model:
     def draw_attempt(self, base: str, target: str, scratch: float, rng: np.random.Generator) -> tuple[bool, float]:
         """One more attempt of the edge, drawn from what the records say of it (an edge never run
         has the pooled prior): whether it succeeds, and the env steps it pays."""
-        edge = self.edges.get((base, target), EdgeModel(0, 0, [], []))
-        success = bool(rng.random() < self._p(edge, rng))
+        success = bool(rng.random() < self._p(self.edge(base, target), rng))
         return success, self._pay(base, target, success, float(rng.random()), scratch)
 
     def _pay(self, base: str, target: str, success: bool, pick: float, scratch: float) -> float:
         """The steps an attempt of the edge pays: one of its recorded successes (or failures),
         the one at `pick` in [0, 1); an edge with none borrows the store's ratios to scratch."""
-        e = self.edges.get((base, target), EdgeModel(0, 0, [], []))
+        e = self.edge(base, target)
         own = e.costs if success else e.failures
         if own:
             return float(own[int(pick * len(own))])
