@@ -180,9 +180,21 @@ def plan(
     scratch edges cannot be removed. `seed` drives the random rules only. `random` may pick
     an edge without a weight: it counts at the target's scratch weight (see Curriculum).
     """
-    if rule not in RULES:
-        raise UserError(f"unknown curriculum rule '{rule}'; allowed: {', '.join(RULES)}")
-    C = validate_matrix(costs, tasks)
+    _check_rule(rule)
+    return plan_checked(validate_matrix(costs, tasks), rule, seed, learned=learned, removed=removed)
+
+
+def plan_checked(
+    C: pd.DataFrame,
+    rule: str,
+    seed: int | None = None,
+    *,
+    learned: dict[str, str] | None = None,
+    removed: Iterable[tuple[str, str]] = frozenset(),
+) -> Curriculum:
+    """`plan` on a matrix `validate_matrix` returned (or a copy of one with other finite weights),
+    without checking the matrix again: for the loops that plan on one matrix many times."""
+    _check_rule(rule)
     all_tasks = list(C.columns)
     learned = dict(learned or {})
     _check_learned(learned, all_tasks)
@@ -217,6 +229,11 @@ def plan(
     predicted = float(sum(s if math.isnan(c) else c for c, s in priced))
     unmeasured = sum(math.isnan(c) for c, _ in priced)
     return Curriculum(rule, {t: parent[t] for t in order}, order, edges, predicted, list(learned), unmeasured)
+
+
+def _check_rule(rule: str) -> None:
+    if rule not in RULES:
+        raise UserError(f"unknown curriculum rule '{rule}'; allowed: {', '.join(RULES)}")
 
 
 def _check_removed(removed: set[tuple[str, str]], tasks: list[str]) -> None:

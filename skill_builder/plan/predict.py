@@ -43,7 +43,7 @@ import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
-from skill_builder.plan.curriculum import Curriculum, plan
+from skill_builder.plan.curriculum import Curriculum, plan_checked, validate_matrix
 from skill_builder.store.records import RunRecord
 
 
@@ -151,7 +151,8 @@ class Model:
         before it plans: an edge is attempted at most once per run, so runs of different trees with
         one seed meet the same outcomes, and their difference is the trees', not the draws'."""
         streams = np.random.SeedSequence(seed).spawn(draws)
-        totals = [self._one(weights, rule, np.random.default_rng(s), seed, first) for s in streams]
+        C, trees = validate_matrix(weights, self.tasks), {}
+        totals = [self._one(C, rule, np.random.default_rng(s), seed, trees, first) for s in streams]
         return Prediction(np.array(totals, dtype=float))
 
     def simulate_mean(self, weights: pd.DataFrame, rule: str, runs: int, draws: int, seed: int = 0) -> Prediction:
@@ -159,10 +160,11 @@ class Model:
         groups draws the edges' success probabilities once (the runs of one study meet the same
         edges), then `runs` runs with outcomes, costs and scratch costs of their own."""
         means = []
+        C, trees = validate_matrix(weights, self.tasks), {}
         for stream in np.random.SeedSequence([seed, runs]).spawn(draws):
             group, *singles = stream.spawn(runs + 1)
             p = self._draw_p(np.random.default_rng(group))
-            totals = [self._one(weights, rule, np.random.default_rng(s), seed, p=p) for s in singles]
+            totals = [self._one(C, rule, np.random.default_rng(s), seed, trees, p=p) for s in singles]
             means.append(float(np.mean(totals)))
         return Prediction(np.array(means))
 
@@ -173,12 +175,11 @@ class Model:
         """Trees worth simulating: Edmonds on `weights`, each of its neighbours without one of its
         transfer edges, and Edmonds on `draws` matrices drawn from the edges' posteriors (each
         edge's expected cost at a drawn success probability); every tree once."""
-        best = plan(weights, "optimal", tasks=self.tasks)
-        trees = [best] + [
-            plan(weights, "optimal", tasks=self.tasks, removed=[(b, t)]) for t, b in best.parent.items() if b != SCRATCH
-        ]
+        C = validate_matrix(weights, self.tasks)
+        best = plan_checked(C, "optimal")
+        trees = [best] + [plan_checked(C, "optimal", removed=[(b, t)]) for t, b in best.parent.items() if b != SCRATCH]
         rng = np.random.default_rng(seed)
-        trees += [plan(self.drawn_weights(weights, rng), "optimal", tasks=self.tasks) for _ in range(draws)]
+        trees += [plan_checked(self.drawn_weights(C, rng), "optimal") for _ in range(draws)]
         unique: dict[tuple[tuple[str, str], ...], Curriculum] = {}
         for tree in trees:
             unique.setdefault(tuple(sorted(tree.parent.items())), tree)
@@ -212,20 +213,23 @@ class Model:
 
     def _one(
         self,
-        weights: pd.DataFrame,
+        C: pd.DataFrame,
         rule: str,
         rng: np.random.Generator,
         seed: int,
+        trees: dict[tuple, Curriculum],
         first: Curriculum | None = None,
         p: dict[tuple[str, str], float] | None = None,
     ) -> float:
-        """One simulated run's total; `p`, the edges' success probabilities, is drawn from their
-        posteriors when not given (then they are drawn, and discarded, all the same, so the run's
-        other draws do not depend on it)."""
+        """One simulated run's total on the checked weights `C`; `p`, the edges' success
+        probabilities, is drawn from their posteriors when not given (then they are drawn, and
+        discarded, all the same, so the run's other draws do not depend on it). `trees` keeps the
+        plans of the states met so far, which the runs of one simulation share: a plan depends
+        only on the seed, the tasks learned (from which bases) and the edges removed."""
         drawn = self._draw_p(rng)
         p = drawn if p is None else p
         luck = {edge: (rng.random(), rng.random()) for edge in self.edges}  # decides success, picks a cost
-        scratch = {t: float(rng.choice(v)) if v else float(weights.at[SCRATCH, t]) for t, v in self.scratch.items()}
+        scratch = {t: float(rng.choice(v)) if v else float(C.at[SCRATCH, t]) for t, v in self.scratch.items()}
         learned: dict[str, str] = {}
         removed: set[tuple[str, str]] = set()
         total = 0.0
@@ -234,7 +238,10 @@ class Model:
             if first is not None and not removed:
                 tree = first
             else:
-                tree = plan(weights, rule, plan_seed, tasks=self.tasks, learned=learned, removed=removed)
+                state = (plan_seed, tuple(learned.items()), frozenset(removed))
+                if state not in trees:
+                    trees[state] = plan_checked(C, rule, plan_seed, learned=learned, removed=removed)
+                tree = trees[state]
             task = next(t for t in tree.order if t not in learned)
             base = tree.parent[task]
             if base == SCRATCH or (base, task) not in self.edges:

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.plan.curriculum import Curriculum, plan
+from skill_builder.plan.curriculum import Curriculum, plan_checked, validate_matrix
 from skill_builder.plan.predict import Model
 from skill_builder.store.records import OUTRUN, RunRecord
 
@@ -263,9 +263,10 @@ def _total(parent: dict[str, str], weights: pd.DataFrame, held: Sequence[str] = 
     return float(sum(weights.at[base, target] for target, base in parent.items() if target not in held))
 
 
-def _optimal(weights: pd.DataFrame, tasks: Sequence[str], held: Sequence[str]) -> Curriculum:
-    """The optimal tree; `held` tasks are learned already (a library's), fixed in the root."""
-    return plan(weights, "optimal", tasks=list(tasks), learned={h: SCRATCH for h in held})
+def _optimal(checked: pd.DataFrame, held: Sequence[str]) -> Curriculum:
+    """The optimal tree on weights `validate_matrix` returned (or drawn from such); `held` tasks
+    are learned already (a library's), fixed in the root."""
+    return plan_checked(checked, "optimal", learned={h: SCRATCH for h in held})
 
 
 def tree_confidence(
@@ -278,14 +279,15 @@ def tree_confidence(
     """The optimal tree on `weights` and how often it stays cheapest on the posterior's draws
     (`held`: tasks learned already, whose skills are bases only)."""
     tasks = list(tasks)
-    tree = _optimal(weights, tasks, held)
+    weights = validate_matrix(weights, tasks)
+    tree = _optimal(weights, held)
     model = Model(records, tasks, rule.prior_strength)
     rng = np.random.default_rng(rule.seed)
     mine = {(b, t) for t, b in tree.parent.items() if b != SCRATCH}
     near, loss, apart = 0, 0.0, Counter[tuple[str, str]]()
     for _ in range(rule.draws):
         drawn = model.drawn_weights(weights, rng, cost_noise=True)
-        best = _optimal(drawn, tasks, held)
+        best = _optimal(drawn, held)
         regret = _total(tree.parent, drawn, held) / _total(best.parent, drawn, held) - 1
         near += regret <= 1e-9
         loss += regret
@@ -311,8 +313,8 @@ def measurement_value(
     the old tree's total against the new one's."""
     tasks = list(tasks)
     base, target = edge
-    current = weights_of(list(records))
-    now = _optimal(current, tasks, held)
+    current = validate_matrix(weights_of(list(records)), tasks)
+    now = _optimal(current, held)
     model = Model(records, tasks, rule.prior_strength)
     scratch = float(current.at[SCRATCH, target])
     threshold = records[0].threshold if records else 0.9
@@ -322,8 +324,8 @@ def measurement_value(
         success, steps = model.draw_attempt(base, target, scratch, rng)
         outcome = "success" if success else "capped"
         drawn = RunRecord(target, base, seed, outcome, int(steps) if success else None, int(steps), threshold)
-        weights = weights_of([*records, drawn])
-        after = _optimal(weights, tasks, held)
+        weights = validate_matrix(weights_of([*records, drawn]), tasks)
+        after = _optimal(weights, held)
         gain += _total(now.parent, weights, held) / _total(after.parent, weights, held) - 1
     return gain / rule.samples
 
