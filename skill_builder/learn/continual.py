@@ -38,7 +38,7 @@ from skill_builder.learn.library import LIBRARY, InitialLibrary, LibrarySkill, i
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.rl.training import train_run
 from skill_builder.store.files import read_json, write_json
-from skill_builder.store.layout import continual_dir, move_aside, run_dir
+from skill_builder.store.layout import continual_dir, has_record, move_aside, run_dir
 from skill_builder.store.records import RunRecord, read_curve, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
 
@@ -71,7 +71,7 @@ def _attempt(
 ) -> tuple[RunRecord, Path]:
     """Attempt `target` from `base` as attempt `number`: its record if already recorded, else train it."""
     out = root / "attempts" / f"{number:02d}_{base}__{target}"
-    if (out / "record.json").exists():
+    if has_record(out):
         record = read_record(out)
         if record.skill is None or (library.root / record.skill / "meta.json").exists():
             log.info("reusing attempt %s (%s)", out.name, record.outcome)
@@ -102,7 +102,7 @@ def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, libr
     A run that went on past the threshold (`budget.stop_at`) is cut at the threshold: its
     skill snapshot there, its curve up to there, and its steps to there are what counts."""
     source = run_dir(settings.store, SCRATCH, task, seed)
-    if not (source / "record.json").exists():
+    if not has_record(source):
         return None
     try:
         record = read_record(source)

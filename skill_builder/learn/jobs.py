@@ -17,7 +17,7 @@ from skill_builder.errors import UserError
 from skill_builder.learn.progress import Progress, measured_rate
 from skill_builder.rl.rejection import Reference, ScratchSeeds
 from skill_builder.rl.training import RunSpec, config_hash, train_run
-from skill_builder.store.layout import move_aside, random_policy_path, run_dir, scratch_dirs
+from skill_builder.store.layout import has_record, move_aside, random_policy_path, run_dir, scratch_dirs
 from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record
 from skill_builder.store.skills import SkillLibrary
 
@@ -87,7 +87,7 @@ def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunR
     A record made with different settings is an error rather than silently reused.
     """
     directory = run_dir(settings.store, base, task, seed)
-    if not (directory / "record.json").exists():
+    if not has_record(directory):
         return None
     if settings.force:
         move_aside(directory)
@@ -209,7 +209,7 @@ def base_skill_for(settings: Settings, base: str, seed: int) -> Any:
     want = settings.transfer.base_seed if settings.transfer.base_seed is not None else seed
     directory = run_dir(settings.store, SCRATCH, base, want)
     train = f"python -m skill_builder mode=train task={base} seed={want} store={settings.store}"
-    if not (directory / "record.json").exists():
+    if not has_record(directory):
         raise UserError(f"no skill for base '{base}' (seed {want}) in {settings.store}; train it with: {train}")
     record = read_record(directory)
     skill_id = threshold_skill(record, settings.budget.threshold)
@@ -310,8 +310,8 @@ def ensure_matrix(
 
 def _unfinished(settings: Settings, base: str, task: str, seed: int) -> bool:
     """No record of the run yet, or only a paused one (it goes on from its checkpoint)."""
-    path = run_dir(settings.store, base, task, seed) / "record.json"
-    return not path.exists() or goes_on(read_record(path.parent), settings.pause_at)
+    folder = run_dir(settings.store, base, task, seed)
+    return not has_record(folder) or goes_on(read_record(folder), settings.pause_at)
 
 
 def stage_progress(settings: Settings, todo: int, reused: int, transfers: bool, jobs: int) -> Progress:
@@ -328,7 +328,7 @@ def stage_progress(settings: Settings, todo: int, reused: int, transfers: bool, 
 def scratch_reached(settings: Settings, task: str, seed: int) -> bool:
     """Whether the store's scratch run of `task` and `seed` reached the threshold (a base to clone)."""
     directory = run_dir(settings.store, SCRATCH, task, seed)
-    if not (directory / "record.json").exists():
+    if not has_record(directory):
         return False
     return threshold_skill(read_record(directory), settings.budget.threshold) is not None
 

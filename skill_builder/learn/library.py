@@ -44,7 +44,7 @@ from skill_builder.learn.jobs import (
 from skill_builder.plan.costs import fill_scratch
 from skill_builder.plan.curriculum import plan
 from skill_builder.store.files import file_sha256, read_json, write_json
-from skill_builder.store.layout import run_dir
+from skill_builder.store.layout import has_record, run_dir
 from skill_builder.store.records import RunRecord
 from skill_builder.store.skills import Skill, SkillLibrary
 
@@ -383,10 +383,7 @@ def ensure_missing_costs(
     todo = _missing(settings, needed)
     full_transfers = n_tasks * n_tasks * n_seeds if transfers else 0
     store_missing = sum(
-        not (run_dir(settings.store, b, t, s) / "record.json").exists()
-        for s in seeds
-        for b in settings.tasks
-        for t in settings.tasks
+        not has_record(run_dir(settings.store, b, t, s)) for s in seeds for b in settings.tasks for t in settings.tasks
     )
     info = {
         "seeds": list(seeds),
@@ -425,7 +422,6 @@ def race_missing_costs(
         Race,
         add_seeds,
         clonable,
-        has_record,
         log_spent,
         run_races,
         seed_rule,
@@ -450,7 +446,7 @@ def race_missing_costs(
 
     def recorded() -> list[tuple[str, str, int]]:
         candidates = [(b, t, s) for s in seeds for t in new for b in [*by_label, *new] if b != t]
-        return [(b, t, s) for b, t, s in candidates if has_record(settings, b, t, s)]
+        return [(b, t, s) for b, t, s in candidates if has_record(run_dir(settings.store, b, t, s))]
 
     before = len(recorded())
     races = [Race(t, s, arms(t, s)) for s in seeds[: race.first_seeds] for t in new]
@@ -496,9 +492,7 @@ def _missing(settings: Settings, jobs: list[tuple[str, Any, str, int]]) -> list[
         return base.label if kind == "library" else base
 
     return [
-        j
-        for j in jobs
-        if settings.force or not (run_dir(settings.store, base_name(j[0], j[1]), j[2], j[3]) / "record.json").exists()
+        j for j in jobs if settings.force or not has_record(run_dir(settings.store, base_name(j[0], j[1]), j[2], j[3]))
     ]
 
 

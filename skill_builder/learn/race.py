@@ -36,7 +36,7 @@ from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jo
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.plan.race import SeedRule, Weights, curve_signal, mean_signal, next_measurements
-from skill_builder.store.layout import run_dir, scratch_dirs
+from skill_builder.store.layout import has_record, run_dir, scratch_dirs
 from skill_builder.store.records import (
     OUTRUN,
     RunRecord,
@@ -110,7 +110,7 @@ def standing(settings: Settings, runs: list[tuple[str, str, int]], race: RaceCon
     """Of the (base as recorded, target, seed) runs of the tree's edges, those it must stand on
     complete: every one under the tree rule; under the posterior rule only those already run
     (the rule decides which new seeds are worth running)."""
-    return [r for r in runs if has_record(settings, *r)] if race.extra_seeds == "posterior" else runs
+    return [r for r in runs if has_record(run_dir(settings.store, *r))] if race.extra_seeds == "posterior" else runs
 
 
 def seed_rule(race: RaceConfig) -> SeedRule:
@@ -130,7 +130,7 @@ def open_runs(
     can_clone = can_clone or (lambda base, seed: clonable(settings, base, seed))
     out: dict[tuple[str, str], list[int]] = {}
     for base, target in pairs:
-        ran = [s for s in seeds if has_record(settings, label(base), target, s)]
+        ran = [s for s in seeds if has_record(run_dir(settings.store, label(base), target, s))]
         if ran and not any(_censored(settings, label(base), target, s) for s in ran):
             new = [s for s in seeds if s not in ran and can_clone(base, s)]
             if new:
@@ -225,7 +225,7 @@ def _advance(
 def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: int | None) -> bool:
     """The run has no record yet, or is stopped (paused, outrun) short of `pause_at`."""
     folder = run_dir(settings.store, base, target, seed)
-    return not (folder / "record.json").exists() or goes_on(read_record(folder), pause_at)
+    return not has_record(folder) or goes_on(read_record(folder), pause_at)
 
 
 def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
@@ -294,15 +294,10 @@ def clonable(settings: Settings, base: str, seed: int) -> bool:
     return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
 
 
-def has_record(settings: Settings, base: str, target: str, seed: int) -> bool:
-    """Whether the run (base as recorded, target, seed) has a record in the store."""
-    return (run_dir(settings.store, base, target, seed) / "record.json").exists()
-
-
 def _censored(settings: Settings, base: str, target: str, seed: int) -> bool:
     """No record, or one the race stopped before the threshold."""
     folder = run_dir(settings.store, base, target, seed)
-    if not (folder / "record.json").exists():
+    if not has_record(folder):
         return True
     r: RunRecord = read_record(folder)
     return r.outcome in ("paused", OUTRUN) and r.cost is None

@@ -42,7 +42,7 @@ from skill_builder.rl.callbacks import (
 from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRule, Rule, ScratchSeeds
 from skill_builder.rl.skill_models import clone_into
 from skill_builder.store.files import write_atomic
-from skill_builder.store.layout import run_lock
+from skill_builder.store.layout import has_record, run_lock
 from skill_builder.store.machine import machine_type
 from skill_builder.store.records import RunRecord, check_settings, goes_on, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
@@ -235,7 +235,7 @@ def train_run(spec: RunSpec, tracker: Any = None) -> RunRecord:
 def _finished_meanwhile(spec: RunSpec) -> RunRecord | None:
     """The record another process wrote before this one got the run's lock, if it is all `spec`
     asks for (a caller checks for a record first, but another job may finish in between)."""
-    if not (spec.out_dir / "record.json").exists():
+    if not has_record(spec.out_dir):
         return None
     record = read_record(spec.out_dir)
     check_settings(spec.out_dir, record, run_hash(spec))

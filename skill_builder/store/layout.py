@@ -26,6 +26,7 @@ from skill_builder.store.files import read_json
 
 log = logging.getLogger(__name__)
 SEED_DIR = re.compile(r"^seed(\d+)$")
+RECORD = "record.json"  # a run's result, written last: its presence marks a finished run
 
 
 def is_seed_dir(path: Path) -> bool:
@@ -51,14 +52,19 @@ def run_dir(store: Path, base: str, task: str, seed: int) -> Path:
     return Path(store) / "runs" / f"{base}__{task}" / f"seed{seed}"
 
 
-def run_dirs(store: Path, base: str = "*", task: str = "*", filename: str = "record.json") -> list[Path]:
+def has_record(folder: Path) -> bool:
+    """Whether the run folder holds its record, i.e. the run finished (it may still go on)."""
+    return (Path(folder) / RECORD).exists()
+
+
+def run_dirs(store: Path, base: str = "*", task: str = "*", filename: str = RECORD) -> list[Path]:
     """Every run folder of `base` -> `task` (globs allowed) that holds `filename` (a path inside
     it), seed folders only."""
     depth = len(Path(filename).parts)
     return seed_dirs(p.parents[depth - 1] for p in Path(store).glob(f"runs/{base}__{task}/seed*/{filename}"))
 
 
-def scratch_dirs(store: Path, task: str, filename: str = "record.json") -> list[Path]:
+def scratch_dirs(store: Path, task: str, filename: str = RECORD) -> list[Path]:
     """The scratch run folders of `task` that hold `filename`, in seed order."""
     return run_dirs(store, SCRATCH, task, filename)
 

@@ -22,7 +22,7 @@ import pandas as pd
 
 from skill_builder.errors import UserError
 from skill_builder.store.files import read_json, write_atomic, write_json
-from skill_builder.store.layout import run_dirs
+from skill_builder.store.layout import RECORD, run_dirs
 
 log = logging.getLogger(__name__)
 
@@ -87,16 +87,16 @@ class RunRecord:
 
 
 def write_record(directory: Path, record: RunRecord, curve: pd.DataFrame) -> None:
-    """Write curve.csv, then record.json (the record's presence marks a finished run)."""
+    """Write curve.csv, then record.json (the record's presence marks a finished run: layout.has_record)."""
     buf = io.StringIO()
     curve.reindex(columns=CURVE_COLUMNS).to_csv(buf, index=False)
     write_atomic(Path(directory) / "curve.csv", buf.getvalue())
-    write_json(Path(directory) / "record.json", record.to_dict())
+    write_json(Path(directory) / RECORD, record.to_dict())
 
 
 def read_record(directory: Path) -> RunRecord:
     """Read a run's record.json (raises UserError if corrupted, FileNotFoundError if absent)."""
-    return RunRecord.from_dict(read_json(Path(directory) / "record.json"))
+    return RunRecord.from_dict(read_json(Path(directory) / RECORD))
 
 
 def read_curve(directory: Path) -> pd.DataFrame:
@@ -112,7 +112,7 @@ def load_records(store: Path) -> tuple[list[RunRecord], list[tuple[Path, str]]]:
         try:
             records.append(read_record(folder))
         except (UserError, OSError, TypeError, ValueError) as ex:
-            problems.append((folder / "record.json", " ".join(str(ex).split())))
+            problems.append((folder / RECORD, " ".join(str(ex).split())))
     for path, why in problems:
         log.warning("skipped unreadable record %s: %s", path, why)
     return records, problems
