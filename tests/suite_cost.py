@@ -4,10 +4,11 @@ Each test process (every xdist worker, or the one process) counts its own CPU ti
 time of the processes it started and waited for (the CLI runs that need a process of their own,
 wandb's, the wheel build), the time inside in-process trainings (`rl.training._train`: one
 thread, so wall time is CPU time) and inside Hydra's config composition (`compose` and the
-entry point's two composes per command). The last one to finish prints the sums, so the floor
-of what the assertions need (trainings, processes, composes) can be read as a share of the
-whole. It wraps two private functions, which is why it is a measuring tool and not part of a
-default run.
+entry point's two composes per command). The controller (or the one process) prints the sums,
+so the floor of what the assertions need (trainings, processes, composes) can be read as a share
+of the whole, and the time of trainings that repeat one another: the same run (base skill,
+target, seed, config hash, budget) trained again by another test. It wraps two private
+functions, which is why it is a measuring tool and not part of a default run.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import pytest
 KINDS = ("training", "processes", "composes")
 _spent = dict.fromkeys(KINDS, 0.0)
 _count = dict.fromkeys(KINDS, 0)
+_trainings: list[tuple[str, float]] = []  # (what was trained, seconds)
 
 
 def _timed(kind: str, fn: Any) -> Any:
@@ -33,10 +35,22 @@ def _timed(kind: str, fn: Any) -> Any:
         try:
             return fn(*args, **kwargs)
         finally:
-            _spent[kind] += time.perf_counter() - start
+            seconds = time.perf_counter() - start
+            _spent[kind] += seconds
             _count[kind] += 1
+            if kind == "training":
+                _trainings.append((_identity(args[0]), seconds))
 
     return wrapper
+
+
+def _identity(spec: Any) -> str:
+    """What a run trains: two runs with the same identity train the same thing."""
+    from skill_builder.rl.training import run_hash
+
+    base = getattr(spec.base_skill, "id", spec.base)
+    budget = (spec.budget.max_steps, spec.pause_at, spec.cap_steps, spec.stop_cap)
+    return f"{base}->{spec.task} s{spec.seed} {run_hash(spec)} {budget}"
 
 
 def _cpu(who: int) -> float:
@@ -79,6 +93,7 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
         "training": _spent["training"],
         "composes": _spent["composes"],
         "counts": {**_count, "processes": None},
+        "trainings": _trainings,
     }
     (_folder(session.config) / f"{_worker() or 'main'}.json").write_text(json.dumps(totals))
 
@@ -101,3 +116,10 @@ def pytest_terminal_summary(terminalreporter: Any, config: pytest.Config) -> Non
     write(f"  processes the tests started {total['processes']:.0f} s")
     write(f"  Hydra composes {total['composes']:.0f} s ({count['composes']} composes)")
     write(f"  these three {floor:.0f} s = {floor / whole:.0%}; the rest {whole - floor:.0f} s")
+    seen: set[str] = set()
+    repeats = []
+    for what, seconds in (t for p in parts for t in p["trainings"]):
+        if what in seen:
+            repeats.append(seconds)
+        seen.add(what)
+    write(f"  trainings that repeat an earlier one: {sum(repeats):.0f} s ({len(repeats)} runs)")
