@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from skill_builder.plan.costs import edge_costs
-from skill_builder.plan.curriculum import plan
+from skill_builder.plan.curriculum import plan, validate_matrix
 from skill_builder.plan.predict import Model
 from skill_builder.store.records import RunRecord
 
@@ -56,6 +56,26 @@ def test_a_seeded_simulation_is_reproducible() -> None:
     first, again = model.simulate(weights, "optimal", 100, seed=7), model.simulate(weights, "optimal", 100, seed=7)
     assert np.array_equal(first.totals, again.totals)
     assert not np.array_equal(first.totals, model.simulate(weights, "optimal", 100, seed=8).totals)
+
+
+class _Forgetful(dict):
+    """A plan cache that never finds a plan: every state is planned afresh."""
+
+    def __contains__(self, key: object) -> bool:
+        return False
+
+
+@pytest.mark.parametrize("rule", ["optimal", "pessimal", "random", "random_informed"])
+def test_the_simulation_keeps_a_plan_per_state_and_pays_what_planning_every_state_afresh_pays(rule: str) -> None:
+    records = _store([run("a", "b", None, 15_000, 3), run("b", "a", 40_000, 40_000)])
+    weights = edge_costs(records, TASKS, "expected")
+    model = Model(records, TASKS)
+    kept = model.simulate(weights, rule, 300, seed=5).totals
+    C = validate_matrix(weights, TASKS)
+    streams = np.random.SeedSequence(5).spawn(300)
+    afresh = [model._one(C, rule, np.random.default_rng(s), 5, _Forgetful()) for s in streams]
+    assert np.array_equal(kept, afresh)
+    assert len(set(afresh)) > 2  # failures and re-plans happen: the states differ between runs
 
 
 def test_the_posterior_reads_three_of_three_as_likely_and_moves_with_a_new_attempt() -> None:
