@@ -418,70 +418,87 @@ def race_missing_costs(
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    from skill_builder.learn.race import (
-        Race,
-        add_seeds,
-        clonable,
-        log_spent,
-        run_races,
-        seed_rule,
-        standing,
-        verify,
-    )
+    from skill_builder.learn.race import Race, add_seeds, log_spent, run_races, seed_rule, verify
 
     scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
     scratch_todo = _missing(settings, scratch)
     _run_all(settings, scratch_todo, tracking, jobs, False, len(scratch) - len(scratch_todo))
     settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
-    by_label = {skill.label: skill for skill in bases.values()}
+    lib = _LibraryRace(settings, bases, held, new, seeds, race, cost_model)
+    before = len(lib.recorded())
+    races = [Race(t, s, lib.arms(t, s)) for s in seeds[: race.first_seeds] for t in new]
+    run_races(settings, races, race, lib.call, tracking, jobs)
+    verify(settings, lib.tree_runs, lib.call, tracking, jobs)
+    if race.extra_seeds == "posterior":
+        extra = _library_extra(settings, bases, held, new, seeds, cost_model, lib.call)
+        add_seeds(settings, seed_rule(race), extra, lib.tree_runs, tracking, jobs)
+    log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
+    return lib.counts(len(scratch), len(scratch_todo), before)
 
-    def call(s: Settings, base: str, target: str, seed: int, tr: Any) -> tuple[Any, tuple[Any, ...]]:
-        if base in by_label:
-            return _job, (s, "library", by_label[base], target, seed, tr)
+
+@dataclass
+class _LibraryRace:
+    """The race into the new tasks among the held skills (by label) and the other new tasks:
+    its arms, its jobs, the runs it has recorded and the tree's runs it must see to their end."""
+
+    settings: Settings
+    bases: dict[str, LibrarySkill]
+    held: list[str]
+    new: list[str]
+    seeds: list[int]
+    race: RaceConfig
+    cost_model: str
+
+    @property
+    def by_label(self) -> dict[str, LibrarySkill]:
+        return {skill.label: skill for skill in self.bases.values()}
+
+    def call(self, s: Settings, base: str, target: str, seed: int, tr: Any) -> tuple[Any, tuple[Any, ...]]:
+        if base in self.by_label:
+            return _job, (s, "library", self.by_label[base], target, seed, tr)
         return _job, (s, "store", base, target, seed, tr)
 
-    def arms(target: str, seed: int) -> list[str]:
-        store = [b for b in new if b != target and clonable(settings, b, seed)]
-        return [skill.label for skill in bases.values()] + store
+    def arms(self, target: str, seed: int) -> list[str]:
+        from skill_builder.learn.race import clonable
 
-    def recorded() -> list[tuple[str, str, int]]:
-        candidates = [(b, t, s) for s in seeds for t in new for b in [*by_label, *new] if b != t]
-        return [(b, t, s) for b, t, s in candidates if has_record(run_dir(settings.store, b, t, s))]
+        store = [b for b in self.new if b != target and clonable(self.settings, b, seed)]
+        return [skill.label for skill in self.bases.values()] + store
 
-    before = len(recorded())
-    races = [Race(t, s, arms(t, s)) for s in seeds[: race.first_seeds] for t in new]
-    run_races(settings, races, race, call, tracking, jobs)
+    def recorded(self) -> list[tuple[str, str, int]]:
+        candidates = [(b, t, s) for s in self.seeds for t in self.new for b in [*self.by_label, *self.new] if b != t]
+        return [(b, t, s) for b, t, s in candidates if has_record(run_dir(self.settings.store, b, t, s))]
 
-    def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
-        weights = planning_costs(settings, bases, held, cost_model)
-        tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in held})
-        edges = [(bases[b].label if b in bases else b, t) for t, b in tree.parent.items() if t in new and b != SCRATCH]
-        return standing(
-            settings, [(b, t, s) for b, t in edges for s in seeds if b in by_label or clonable(settings, b, s)], race
-        )
+    def tree_runs(self, _: Settings) -> list[tuple[str, str, int]]:
+        from skill_builder.learn.race import clonable, standing
 
-    verify(settings, tree_runs, call, tracking, jobs)
-    if race.extra_seeds == "posterior":
-        extra = _library_extra(settings, bases, held, new, seeds, cost_model, call)
-        add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
-    log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
-    measured = recorded()
-    full = len(settings.tasks) ** 2 * len(seeds)
-    return {
-        "seeds": list(seeds),
-        "new_tasks": list(new),
-        "library_bases": list(bases),
-        "schedule": "race",
-        "scratch_runs": len(scratch),
-        "scratch_runs_full": len(settings.tasks) * len(seeds),
-        "transfer_runs": len(measured),
-        "library_transfer_runs": sum(b in by_label for b, _, _ in measured),
-        "new_transfer_runs": sum(b not in by_label for b, _, _ in measured),
-        "transfer_runs_full": full,
-        "transfer_runs_saved": full - len(measured),
-        "already_recorded": before,
-        "ran": len(scratch_todo) + len(measured) - before,
-    }
+        settings, bases = self.settings, self.bases
+        weights = planning_costs(settings, bases, self.held, self.cost_model)
+        tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in self.held})
+        edges = [
+            (bases[b].label if b in bases else b, t) for t, b in tree.parent.items() if t in self.new and b != SCRATCH
+        ]
+        runs = [(b, t, s) for b, t in edges for s in self.seeds if b in self.by_label or clonable(settings, b, s)]
+        return standing(settings, runs, self.race)
+
+    def counts(self, scratch: int, scratch_ran: int, before: int) -> dict[str, Any]:
+        """What the race measured, in `ensure_missing_costs`'s counts (`before`: runs recorded already)."""
+        measured, labels = self.recorded(), self.by_label
+        full = len(self.settings.tasks) ** 2 * len(self.seeds)
+        return {
+            "seeds": list(self.seeds),
+            "new_tasks": list(self.new),
+            "library_bases": list(self.bases),
+            "schedule": "race",
+            "scratch_runs": scratch,
+            "scratch_runs_full": len(self.settings.tasks) * len(self.seeds),
+            "transfer_runs": len(measured),
+            "library_transfer_runs": sum(b in labels for b, _, _ in measured),
+            "new_transfer_runs": sum(b not in labels for b, _, _ in measured),
+            "transfer_runs_full": full,
+            "transfer_runs_saved": full - len(measured),
+            "already_recorded": before,
+            "ran": scratch_ran + len(measured) - before,
+        }
 
 
 def _missing(settings: Settings, jobs: list[tuple[str, Any, str, int]]) -> list[tuple[str, Any, str, int]]:

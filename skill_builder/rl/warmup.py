@@ -243,25 +243,9 @@ def fit_value_function(
     held = split_episodes(data.episode, holdout)
     train, valid = data.subset(~held), data.subset(held)
     watch = valid if held.any() else train
-    params = critic_parameters(policy)
-    optimizer = th.optim.Adam(params, lr=lr)
-    rng = np.random.default_rng(0)
-    n = len(train.base)
-    chunks = 1 if batch_size <= 0 else max(1, n // batch_size)
-
     loss_before, ev_before = evaluate(policy, train)
     held_before = evaluate(policy, valid)
-    best, best_state, best_epoch, stale, epochs = evaluate(policy, watch)[0], _copy(params), 0, 0, 0
-    for epochs in range(1, max_epochs + 1):
-        _epoch(policy, optimizer, train, np.array_split(rng.permutation(n), chunks) if chunks > 1 else [None])
-        current = evaluate(policy, watch)[0]
-        if current < best * (1 - tol):
-            best, best_state, best_epoch, stale = current, _copy(params), epochs, 0
-        else:
-            stale += 1
-            if stale >= patience:
-                break
-    _restore(params, best_state)
+    best_epoch, epochs = _fit(policy, train, watch, max_epochs, tol, patience, lr, batch_size)
     loss_after, ev_after = evaluate(policy, train)
     held_after = evaluate(policy, valid)
     fit_seconds = time.perf_counter() - t0
@@ -283,6 +267,30 @@ def fit_value_function(
         fit_seconds=fit_seconds,
         collect_seconds=batch.seconds,
     )
+
+
+def _fit(
+    policy: Any, train: Any, watch: Any, max_epochs: int, tol: float, patience: int, lr: float, batch_size: int
+) -> tuple[int, int]:
+    """Adam on the critic until the loss on `watch` stalls; the critic is left at its best epoch.
+    Returns (best epoch, epochs run)."""
+    params = critic_parameters(policy)
+    optimizer = th.optim.Adam(params, lr=lr)
+    rng = np.random.default_rng(0)
+    n = len(train.base)
+    chunks = 1 if batch_size <= 0 else max(1, n // batch_size)
+    best, best_state, best_epoch, stale, epochs = evaluate(policy, watch)[0], _copy(params), 0, 0, 0
+    for epochs in range(1, max_epochs + 1):
+        _epoch(policy, optimizer, train, np.array_split(rng.permutation(n), chunks) if chunks > 1 else [None])
+        current = evaluate(policy, watch)[0]
+        if current < best * (1 - tol):
+            best, best_state, best_epoch, stale = current, _copy(params), epochs, 0
+        else:
+            stale += 1
+            if stale >= patience:
+                break
+    _restore(params, best_state)
+    return best_epoch, epochs
 
 
 def _epoch(policy: Any, optimizer: th.optim.Optimizer, train: Any, minibatches: list[Any]) -> None:
