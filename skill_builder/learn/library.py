@@ -17,6 +17,7 @@ with where they came from in their meta.json.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -449,7 +450,7 @@ class _LibraryRace:
     race: RaceConfig
     cost_model: str
 
-    @property
+    @functools.cached_property
     def by_label(self) -> dict[str, LibrarySkill]:
         return {skill.label: skill for skill in self.bases.values()}
 
