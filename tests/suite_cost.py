@@ -27,6 +27,7 @@ KINDS = ("training", "processes", "composes")
 _spent = dict.fromkeys(KINDS, 0.0)
 _count = dict.fromkeys(KINDS, 0)
 _trainings: list[tuple[str, float]] = []  # (what was trained, seconds)
+_START = pytest.StashKey[tuple[float, float]]()  # this process's CPU and its children's at the start
 
 
 def _timed(kind: str, fn: Any) -> Any:
@@ -66,9 +67,6 @@ def pytest_configure(config: pytest.Config) -> None:
     training._train = _timed("training", training._train)
     ConfigLoaderImpl.load_configuration = _timed("composes", ConfigLoaderImpl.load_configuration)
     config.stash[_START] = (_cpu(resource.RUSAGE_SELF), _cpu(resource.RUSAGE_CHILDREN))
-
-
-_START = pytest.StashKey[tuple[float, float]]()
 
 
 def _folder(config: pytest.Config) -> Path:
