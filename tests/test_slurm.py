@@ -130,18 +130,19 @@ def test_a_requeued_job_resumes_from_its_checkpoint(slurm_conf, tmp_path) -> Non
 def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path) -> None:
     """A 2-minute job of a run that needs longer: Slurm signals it 60 s before its limit, submitit's
     checkpoint requeues it, and the new start resumes the run from its last checkpoint. The run
-    needs about 70 s of training here; a machine 3x slower needs 4-5 starts of about 50 s each, so
-    the test allows 10 requeues (the preset's 3 would fail there although every requeue worked)."""
-    store, out = tmp_path / "store", tmp_path / "o"
+    always trains to its budget (a success window of more episodes than the budget holds never
+    fills), 250,000 steps: about 90 s at this machine's fastest (2,800 steps/s), so never inside
+    the first start's 60 s; a machine 3x slower needs 5-6 starts of about 50 s each, so the test
+    allows 10 requeues (the preset's 3 would fail there although every requeue worked)."""
+    store, out, steps_needed = tmp_path / "store", tmp_path / "o", 250_000
     args = [
         "-m",
         "mode=train",
         "task=reach-v3",
         *TINY,
-        "budget.max_steps=150000",
+        f"budget.max_steps={steps_needed}",
         "budget.checkpoint_every=10000",
-        "budget.threshold=1.0",
-        "budget.success_window=40",
+        "budget.success_window=1000",
         f"store={store}",
         f"outputs={out}",
         *SLURM,
@@ -169,7 +170,7 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
     assert "from its checkpoint at" in log.read_text()  # the second start went on from the first's steps
     folder = run_dir(store, "scratch", "reach-v3", 0)
     record, steps = read_record(folder), read_curve(folder)["env_steps"].to_numpy()
-    assert record.outcome in ("success", "budget") and record.env_steps == steps[-1]
+    assert record.outcome == "budget" and record.env_steps == steps[-1] == steps_needed
     assert (steps[1:] > steps[:-1]).all(), "a step was counted twice"
     restarts = re.search(r"Restarts=(\d+)", _scontrol("show", "job", job))
     assert restarts and int(restarts[1]) >= 1  # on a busy machine a second 2-minute slot may time out too
