@@ -14,7 +14,7 @@ ensure() {
   local stamp="$VENV/.installed-$(sha256sum pyproject.toml | cut -c1-16)"
   if [ ! -f "$stamp" ]; then
     "$PY" -m pip install -q --upgrade pip
-    # torch is pinned to the CPU build in pyproject.toml; see README for GPU machines
+    # torch is pinned to the CPU build in pyproject.toml; docs/install.md for GPU machines
     "$PY" -m pip install -q -e '.[dev]'
     touch "$stamp"
   fi

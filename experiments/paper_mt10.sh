@@ -3,7 +3,7 @@
 # behind the scratch curve, 3 seeds. Every stage is a Hydra multirun through submitit (one
 # Slurm array per stage); rerun the script after any failure or preemption and only the
 # missing runs are submitted (finished records are skipped, killed runs resume from their
-# checkpoints). Compute estimate: see the README ("Full-scale MT10 on Slurm").
+# checkpoints). Compute estimate: docs/cluster.md.
 #   PARTITION=cpu ACCOUNT=myproj bash experiments/paper_mt10.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."

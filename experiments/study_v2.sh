@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The second reduced-scale study (README, "Study v2"), resumable at any point: every stage skips
+# The second reduced-scale study (docs/results.md, "Study v2"), resumable at any point: every stage skips
 # the runs already recorded and a killed run resumes from its checkpoint, so rerunning the same
 # command finishes only what is missing. Two jobs in parallel (one per core).
 #   bash experiments/study_v2.sh                      # every stage

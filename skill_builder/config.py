@@ -103,7 +103,7 @@ class TransferConfig:
     value_init: str = "fresh"  # fresh | base
     rejection: bool = True
     base_seed: int | None = None  # seed of the base skill to clone; null = the run's seed
-    # The observation normaliser at the clone: copy | preserve | retarget (see README, Transfer).
+    # The observation normaliser at the clone: copy | preserve | retarget (docs/method.md, The pieces).
     obs_norm: str = "preserve"
     obs_norm_tol: float = 1e-6  # a feature whose data std on the base is below this is "near-constant"
     # How the normaliser moves during fine-tuning: continue | freeze | restart.

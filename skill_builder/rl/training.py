@@ -128,7 +128,7 @@ def ppo_kwargs(ppo: PPOConfig, seed: int) -> dict[str, Any]:
 
 def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
     """A fresh PPO for the preset `ppo` on `venv`: `LeanPPO`, SB3's PPO with a leaner rollout
-    and update that learns the same weights (see ppo.py and README, Throughput)."""
+    and update that learns the same weights (see ppo.py and docs/throughput.md)."""
     import torch as th
 
     from skill_builder.rl.ppo import LeanPPO

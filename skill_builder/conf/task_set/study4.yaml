@@ -1,5 +1,5 @@
 # The MT10 tasks this PPO preset learns from scratch to 0.9 within budget=study_v2 in at least
-# 9 of 10 seeds (README, "Study v2"): reach and button-press-topdown (both "move the gripper to
+# 9 of 10 seeds (docs/results.md, "Study v2"): reach and button-press-topdown (both "move the gripper to
 # a point"), window-open and drawer-close. window-close (1 of 3 seeds at 500k), drawer-open and
 # door-open (flat at zero success) did not pass (results/study_v2_probe300k, results/study_v2).
 

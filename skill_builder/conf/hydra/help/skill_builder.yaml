@@ -6,7 +6,7 @@ header: |
   python -m skill_builder -m ...   (multirun: Hydra sweeps, launchers)
 footer: |
   Modes:
-    continual (default)  learn every task along curriculum=optimal|pessimal|random|scratch
+    continual (default)  learn every task along curriculum=optimal|pessimal|random|random_informed|scratch
     train                task=TASK from scratch (no task: every task of the task set)
     transfer             base=TASK target=TASK, with value warm-up and rejection
     matrix               the C and A matrices of store=PATH
