@@ -216,6 +216,33 @@ def test_a_resumed_race_takes_the_same_decision_on_the_arms_it_stopped(tmp_path)
     assert again.alive == first.alive == ["a", "b"] and again.stops == stopped
 
 
+def test_a_finished_race_run_again_trains_nothing(tmp_path) -> None:
+    """Every continual seed after the first races the store again: over a finished race's records
+    (the winner and a run carried to its end, past the rung they were ranked at) the same
+    decisions are taken, and no arm goes on."""
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.race import Race, _decide, run_races
+
+    settings, cfg = SimpleNamespace(store=tmp_path), RaceConfig(vs_scratch=False, first_rung=20_000, margin=0.25)
+    for base, success in {"a": [0.0, 0.5], "b": [0.1, 0.3], "c": [0.0, 0.1], "e": [0.0, 0.0]}.items():
+        _write_arm(tmp_path, base, "d", success)
+    fresh = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, fresh, 20_000, cfg)
+    # the race's end: a won at 30k, b stopped at the next rung (40k, past the margin), c and e at the first
+    _write_arm(tmp_path, "a", "d", [0.0, 0.5, 0.95], outcome="success", cost=30_000)
+    _write_arm(tmp_path, "b", "d", [0.1, 0.3, 0.4, 0.5], outcome=OUTRUN)
+    for base, success in {"c": [0.0, 0.1], "e": [0.0, 0.0]}.items():
+        _write_arm(tmp_path, base, "d", success, outcome=OUTRUN)
+    again = Race("d", 0, ["a", "b", "c", "e"])
+    _decide(settings, again, 20_000, cfg)
+    assert again.alive == fresh.alive == ["a", "b"] and again.stops == fresh.stops
+
+    def no_training(*arm):
+        raise AssertionError(f"a finished race trained {arm}")
+
+    run_races(settings, [Race("d", 0, ["a", "b", "c", "e"])], cfg, no_training)
+
+
 def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> None:
     from skill_builder.config import RaceConfig
     from skill_builder.learn.race import Race, _decide

@@ -232,9 +232,10 @@ def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
     """The race's decision at rung `at`: a winner ends it, else the halving thins it."""
     records = {b: read_record(run_dir(settings.store, b, race.target, race.seed)) for b in race.alive}
     hits = {b: r.cost for b, r in records.items() if r.cost is not None and r.cost <= at}
-    # stopped by the scheduler, not by itself: a race resumed from its records meets the arms it
-    # stopped at this rung as outrun, and must take the same decision again
-    running = [b for b, r in records.items() if r.outcome in ("paused", OUTRUN)]
+    # still running at this rung: paused there, or stopped by the scheduler (a race resumed from
+    # its records meets the arms it stopped at this rung as outrun), or ended later (a race run
+    # again meets its winner and the runs carried to their end): the same decision every time
+    running = [b for b, r in records.items() if r.outcome in ("paused", OUTRUN) or r.env_steps > at]
     if hits:
         winner = min(hits, key=lambda b: (hits[b], b))
         stop = max(int(hits[winner] * (1 + cfg.margin)), at)
