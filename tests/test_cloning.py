@@ -73,6 +73,21 @@ def _clone(library, skill, variant: str, update: str = "continue"):
     return model, venv, mask, _raw_obs("drawer-close-v3"), info["inputs"]
 
 
+def test_loading_a_skill_leaves_the_random_streams_of_the_run_alone(base_skill) -> None:
+    """SB3's load reseeds torch, numpy and python with the saved model's seed: two transfers of
+    one base skill on seeds 1 and 2 would then share their action noise and minibatch order."""
+    library, skill = base_skill
+    draws = []
+    for seed in (1, 2):
+        model = build_model(PPO, _venv("drawer-close-v3", seed), seed)
+        expected = th.get_rng_state().clone(), np.random.get_state()[1].copy()
+        load_skill(library, skill)
+        assert th.equal(th.get_rng_state(), expected[0]) and (np.random.get_state()[1] == expected[1]).all()
+        draws.append((th.randn(1).item(), np.random.rand()))
+        model.get_env().close()
+    assert draws[0] != draws[1]
+
+
 def test_preserve_acts_like_the_base_on_base_observations(base_skill) -> None:
     library, skill = base_skill
     base_model, stats = load_skill(library, skill)

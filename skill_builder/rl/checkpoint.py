@@ -13,6 +13,8 @@ import logging
 import pickle
 import random
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +42,17 @@ def restore_rng(blob: str) -> None:
     th.set_rng_state(th.as_tensor(state["torch"]))
     np.random.set_state(state["numpy"])
     random.setstate(state["python"])
+
+
+@contextmanager
+def kept_rng() -> Iterator[None]:
+    """The torch, numpy and python RNG states after the block as before it (SB3's `load` reseeds
+    them all with the saved model's seed)."""
+    blob = _rng_state()
+    try:
+        yield
+    finally:
+        restore_rng(blob)
 
 
 def save(run_dir: Path, model: Any, venv: Any, state: dict[str, Any]) -> None:

@@ -16,10 +16,12 @@ CRITIC_PREFIXES = ("mlp_extractor.value_net.", "value_net.")
 
 def load_skill(library: SkillLibrary, skill: Skill | str, env: Any = None) -> tuple[Any, dict[str, np.ndarray]]:
     """The skill's PPO model (as saved) and its observation statistics, files checked."""
+    from skill_builder.rl.checkpoint import kept_rng
     from skill_builder.rl.ppo import LeanPPO  # SB3's PPO, loaded without the torch._dynamo import
 
     skill = library.get(skill) if isinstance(skill, str) else library.get(skill.id)
-    model = LeanPPO.load(skill.path / "model.zip", env=env, device="cpu")
+    with kept_rng():  # a transfer's noise comes from its own seed, not from the base skill's
+        model = LeanPPO.load(skill.path / "model.zip", env=env, device="cpu")
     with np.load(skill.path / "obs_rms.npz") as stats:
         obs_rms = {k: stats[k] for k in ("mean", "var", "count")}
     return model, obs_rms
