@@ -63,6 +63,36 @@ def test_collect_returns_whole_episodes_with_their_ends(collected) -> None:
     np.testing.assert_array_equal(batch.final_obs[498, 0], batch.obs[499, 0])
 
 
+def test_collect_keeps_an_episode_s_last_observation_raw_under_a_skill_s_frozen_statistics() -> None:
+    """A cloned skill's statistics have near-constant features (std ~1e-4), under which VecNormalize
+    clips the last observation of an episode it hands back; the warm-up's critic bootstraps from
+    the raw one, as recorded beneath VecNormalize, and the policy acts on clipped observations."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from skill_builder.rl.cloning import freeze
+
+    class RawEnds(VecEnvWrapper):
+        ends: list[np.ndarray] = []
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            self.ends += [info["terminal_observation"].copy() for done, info in zip(dones, infos, strict=True) if done]
+            return obs, rewards, dones, infos
+
+    venv = VecNormalize(RawEnds(DummyVecEnv(env_factories("drawer-close-v3", 0, 2))), gamma=0.99)
+    venv.obs_rms.var[:] = 1e-8  # every feature as a skill's near-constant ones: all clipped
+    freeze(venv)
+    model = build_model(PPOConfig(n_envs=2, policy_net=[32, 32], value_net=[32, 32]), venv, 0)
+    batch = collect(model, venv, 1000)
+    ends = batch.final_obs[batch.dones]
+    assert len(ends) == 2 and venv.clip_obs == 10.0
+    np.testing.assert_allclose(ends, np.array(RawEnds.ends), rtol=1e-5, atol=1e-6)
+    assert np.abs(venv.normalize_obs(batch.obs[-1])).max() == 10.0  # what the policy saw: clipped
+
+
 def test_collect_with_the_lean_forward_draws_what_sb3_draws() -> None:
     batches = []
     for lean in (True, False):

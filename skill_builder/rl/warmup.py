@@ -72,9 +72,21 @@ def collect(model: Any, venv: Any, n_steps: int) -> Batch:
     """Step `venv` (a VecNormalize) with the model's stochastic policy for about `n_steps`
     env steps; return raw observations and rewards, plus what follows each step."""
     t0 = time.perf_counter()
-    n_envs = venv.num_envs
-    horizon = max(1, math.ceil(n_steps / n_envs))
-    obs_norm = venv.reset()
+    clip = venv.clip_obs
+    # VecNormalize hands back an episode's last observation normalised and clipped: unclipped,
+    # unnormalize_obs recovers it exactly (clipped under a skill's near-constant features, it
+    # would not); the policy still sees the clipped observations
+    venv.clip_obs = np.inf
+    try:
+        steps = _steps(model, venv, max(1, math.ceil(n_steps / venv.num_envs)), clip)
+    finally:
+        venv.clip_obs = clip
+    return Batch(*steps, time.perf_counter() - t0)
+
+
+def _steps(model: Any, venv: Any, horizon: int, clip: float) -> tuple:
+    """`collect`'s loop: observations, rewards, dones, following observations and infos."""
+    obs_norm = np.clip(venv.reset(), -clip, clip)
     raw = venv.get_original_obs()
     obs, rewards, dones, final, all_infos = [], [], [], [], []
     # LeanPPO's inlined policy forward draws the very same actions, with less overhead
@@ -85,6 +97,7 @@ def collect(model: Any, venv: Any, n_steps: int) -> Batch:
         actions = np.clip(actions.numpy(), model.action_space.low, model.action_space.high)
         obs.append(raw)
         obs_norm, _, done, infos = venv.step(actions)
+        obs_norm = np.clip(obs_norm, -clip, clip)
         next_raw = venv.get_original_obs()
         rewards.append(venv.get_original_reward())
         dones.append(done)
@@ -95,13 +108,12 @@ def collect(model: Any, venv: Any, n_steps: int) -> Batch:
         final.append(after)
         all_infos.append(list(infos))
         raw = next_raw
-    return Batch(
+    return (
         np.array(obs),
         np.array(rewards, dtype=np.float64),
         np.array(dones),
         np.array(final),
         all_infos,
-        time.perf_counter() - t0,
     )
 
 
