@@ -99,6 +99,12 @@ def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store,
     assert read_record(root / "attempts" / "01_scratch__reach-v3").created == first.created  # reused
     assert (root / "attempts" / "02_scratch__drawer-close-v3" / "record.json").exists()
     assert (root / "summary.json").exists()
+    # resumed with other settings: an error, and the run's attempts as they were
+    (root / "summary.json").unlink()
+    before = snapshot(root)
+    other = cli_in_process(*args, "budget.max_steps=8000")
+    assert other.returncode == 2 and "made with other settings" in other.stderr, other.stderr
+    assert snapshot(root) == before
 
 
 def test_plan_mode_writes_curriculum_json(tmp_path) -> None:

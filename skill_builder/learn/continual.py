@@ -39,7 +39,7 @@ from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.rl.training import train_run
 from skill_builder.store.files import read_json, write_json
 from skill_builder.store.layout import continual_dir, has_record, move_aside, run_dir
-from skill_builder.store.records import RunRecord, read_curve, read_record, write_record
+from skill_builder.store.records import RunRecord, check_settings, read_curve, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
 
 log = logging.getLogger(__name__)
@@ -73,6 +73,7 @@ def _attempt(
     out = root / "attempts" / f"{number:02d}_{base}__{target}"
     if has_record(out):
         record = read_record(out)
+        check_settings(out, record, settings.hash_for(base))  # one run, one set of settings
         if record.skill is None or (library.root / record.skill / "meta.json").exists():
             log.info("reusing attempt %s (%s)", out.name, record.outcome)
             return record, out
