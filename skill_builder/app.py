@@ -245,7 +245,7 @@ def mode_plan(cfg: DictConfig) -> None:
     if not cfg.matrix and cfg.curriculum.draws > 0:
         from skill_builder.plan.predict import Model
 
-        learner = Model(records, tasks, cfg.curriculum.prior_strength)
+        learner = Model(records, tasks, cfg.curriculum.prior_strength, float(cfg.budget.threshold))
         prediction = learner.simulate(costs, cfg.curriculum.rule, cfg.curriculum.draws, seed=seed).to_dict()
         if cfg.curriculum.rule == "optimal":
             simulated = _cheapest_tree(learner, costs, curriculum, cfg.curriculum.draws, seed)
@@ -379,7 +379,8 @@ def _first_tree_and_prediction(
     from skill_builder.plan.predict import Model
     from skill_builder.store.records import planning_records
 
-    model = Model(planning_records(settings.store), list(settings.tasks), cfg.curriculum.prior_strength)
+    records, threshold = planning_records(settings.store), float(cfg.budget.threshold)
+    model = Model(records, list(settings.tasks), cfg.curriculum.prior_strength, threshold)
     first, draws = None, cfg.curriculum.draws
     if simulated:
         (first, prediction), *_ = model.cheapest(costs, draws, seed)

@@ -23,6 +23,8 @@ on mean weights is not always the one with the least expected total once its edg
   failure's share of the target's scratch cost from the store's transfers.
 - A scratch attempt costs one of the task's scratch seeds (censored: a seed that never reached
   the threshold counts the steps it spent, and keeps its skill, as the learner does).
+- Every record is read at the plan's threshold, and a run the race stopped (`outrun`) is left
+  out: it is censored, neither a success nor a failure of its edge.
 
 The learner plans on the point-estimate weights it is given, as the real one does; a random
 rule draws a new curriculum seed per simulated run, so its prediction covers the rule, not one
@@ -44,7 +46,7 @@ import pandas as pd
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
 from skill_builder.plan.curriculum import Curriculum, plan_checked, validate_matrix
-from skill_builder.store.records import RunRecord
+from skill_builder.store.records import OUTRUN, RunRecord
 
 
 @dataclass
@@ -80,12 +82,20 @@ class Prediction:
 class Model:
     """The edges' posteriors and cost samples of a store's records, and the learner's simulation."""
 
-    def __init__(self, records: Sequence[RunRecord], tasks: Sequence[str], prior_strength: float = 2.0) -> None:
+    def __init__(
+        self,
+        records: Sequence[RunRecord],
+        tasks: Sequence[str],
+        prior_strength: float = 2.0,
+        threshold: float | None = None,
+    ) -> None:
+        """`threshold`: the success threshold the plan is for (None: each record's own)."""
         self.tasks = list(tasks)
         self.edges: dict[tuple[str, str], EdgeModel] = {}
         self.scratch: dict[str, list[float]] = {t: [] for t in tasks}
         for r in records:
-            s = sample(r)
+            # a run the race stopped is censored: it neither reached the threshold nor failed
+            s = None if r.outcome == OUTRUN else sample(r, threshold)
             if s is None or r.task not in self.scratch:
                 continue
             if r.base == SCRATCH:
