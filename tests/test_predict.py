@@ -117,6 +117,16 @@ def test_the_cheapest_tree_under_the_posterior_avoids_a_cheap_edge_whose_failure
     assert certain[0][0].parent == plan(edge_costs(_store(), TASKS, "expected"), "optimal", tasks=TASKS).parent
 
 
+def test_every_candidate_tree_is_priced_on_the_point_estimate_weights() -> None:
+    records = _store([run("b", "a", 45_000, 45_000), run("c", "b", 60_000, 60_000)])
+    weights = validate_matrix(edge_costs(records, TASKS, "expected"), TASKS)
+    trees = Model(records, TASKS).candidates(weights, draws=30, seed=0)
+    assert len(trees) > 3  # Edmonds, its neighbours and trees of drawn matrices
+    for tree in trees:
+        costs = [weights.at[tree.parent[t], t] for t in tree.order]
+        assert [c for _, _, c in tree.edges] == costs and tree.predicted_cost == pytest.approx(sum(costs))
+
+
 def test_mode_plan_prints_the_predictive_distribution_and_the_simulated_cheapest_tree(tmp_path) -> None:
     from skill_builder.store.files import read_json
 

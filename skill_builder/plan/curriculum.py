@@ -222,13 +222,23 @@ def plan_checked(
     else:
         chosen = _arborescence(C, todo, list(learned), usable, maximum=rule == "pessimal")
 
-    parent = {**learned, **chosen}
-    order = list(learned) + [t for t in _bfs(parent, all_tasks) if t not in learned]
+    return _priced(C, rule, {**learned, **chosen}, list(learned))
+
+
+def repriced(tree: Curriculum, C: pd.DataFrame) -> Curriculum:
+    """`tree` with its edge costs and predicted cost read from the checked matrix `C` (a tree
+    planned on another matrix, e.g. one drawn from the edges' posteriors)."""
+    return _priced(C, tree.rule, dict(tree.parent), list(tree.learned))
+
+
+def _priced(C: pd.DataFrame, rule: str, parent: dict[str, str], learned: list[str]) -> Curriculum:
+    """The curriculum of `parent` in breadth-first order, its edges priced on `C`."""
+    order = learned + [t for t in _bfs(parent, list(C.columns)) if t not in learned]
     edges = [(parent[t], t, _cost(C, parent[t], t)) for t in order]
     priced = [(c, C.at[SCRATCH, t]) for _, t, c in edges if t not in learned]
     predicted = float(sum(s if math.isnan(c) else c for c, s in priced))
     unmeasured = sum(math.isnan(c) for c, _ in priced)
-    return Curriculum(rule, {t: parent[t] for t in order}, order, edges, predicted, list(learned), unmeasured)
+    return Curriculum(rule, {t: parent[t] for t in order}, order, edges, predicted, learned, unmeasured)
 
 
 def _check_rule(rule: str) -> None:

@@ -45,7 +45,7 @@ import pandas as pd
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
-from skill_builder.plan.curriculum import Curriculum, plan_checked, validate_matrix
+from skill_builder.plan.curriculum import Curriculum, plan_checked, repriced, validate_matrix
 from skill_builder.store.records import OUTRUN, RunRecord
 
 
@@ -189,7 +189,8 @@ class Model:
         best = plan_checked(C, "optimal")
         trees = [best] + [plan_checked(C, "optimal", removed=[(b, t)]) for t, b in best.parent.items() if b != SCRATCH]
         rng = np.random.default_rng(seed)
-        trees += [plan_checked(self.drawn_weights(C, rng), "optimal") for _ in range(draws)]
+        # a tree planned on a drawn matrix is priced on the point-estimate weights, as the others
+        trees += [repriced(plan_checked(self.drawn_weights(C, rng), "optimal"), C) for _ in range(draws)]
         unique: dict[tuple[tuple[str, str], ...], Curriculum] = {}
         for tree in trees:
             unique.setdefault(tuple(sorted(tree.parent.items())), tree)
