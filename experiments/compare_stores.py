@@ -54,7 +54,9 @@ def continual(store: Path) -> dict[str, Any]:
     for folder in continual_dirs(store):
         s = read_json(folder / "summary.json")
         plan = {k: s["curriculum"].get(k) for k in ("parent", "order", "predicted_cost")}
-        replans = [(r["removed"], r["curriculum"]["parent"]) for r in s.get("replans", [])]
+        replans = [
+            (r.get("removed", r.get("base_not_reached")), r["curriculum"]["parent"]) for r in s.get("replans", [])
+        ]
         totals = {k: s["totals"].get(k, 0) for k in ("env_steps", "attempts", "rejections")}
         out[str(folder.relative_to(store))] = {
             "curriculum": plan,

@@ -86,6 +86,30 @@ def _scratch_curriculum(store: Path, tmp_path: Path) -> tuple[tuple[str, ...], P
     return args, store / "continual" / "scratch" / "seed0"
 
 
+def test_a_base_that_never_reached_the_threshold_is_planned_around(tiny_scratch_store, tmp_path) -> None:
+    """Under allow_failed_base=false, a scratch attempt that runs out of budget keeps its skill but
+    is no base: the edges out of it leave the plan, and the summary says why it was re-planned."""
+    store = copy_store(tiny_scratch_store, tmp_path / "store")
+    matrix = _matrix(
+        tmp_path / "costs.csv",
+        {
+            "scratch": {"reach-v3": 1000, "drawer-close-v3": 100_000},
+            "reach-v3": {"drawer-close-v3": 10},
+            "drawer-close-v3": {"reach-v3": None},
+        },
+    )
+    args = ("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={store}", "transfer.allow_failed_base=false")
+    result = cli_in_process(*args)
+    assert result.returncode == 0, result.stderr
+    summary = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")
+    assert summary["curriculum"]["parent"]["drawer-close-v3"] == "reach-v3"
+    assert not summary["per_task"]["reach-v3"]["reached_threshold"]  # the tiny budget never reaches it
+    (replan,) = summary["replans"]  # none after drawer-close: no task was left to plan
+    assert replan["after_attempt"] == 1 and replan["base_not_reached"] == "reach-v3"
+    assert replan["curriculum"]["parent"]["drawer-close-v3"] == "scratch"
+    assert summary["per_task"]["drawer-close-v3"]["attempts"][0]["base"] == "scratch"
+
+
 def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store, tmp_path) -> None:
     args, root = _scratch_curriculum(scratch_store, tmp_path)
     first = read_record(root / "attempts" / "01_scratch__reach-v3")

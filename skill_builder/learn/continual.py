@@ -457,10 +457,14 @@ def _learn(
             progress.reached[target] = record.outcome == "success"
             if record.skill is not None:
                 progress.skills[target] = library.get(record.skill)
-            if not progress.reached[target] and not settings.transfer.allow_failed_base:
+            out_of = [(target, t) for t in tasks if t != target and t not in progress.learned]
+            if out_of and not progress.reached[target] and not settings.transfer.allow_failed_base:
                 # a skill that never reached the threshold is no base for the others
-                progress.removed.update((target, t) for t in tasks if t != target and t not in progress.learned)
+                progress.removed.update(out_of)
                 current = replan()
+                progress.replans.append(
+                    {"after_attempt": progress.number, "base_not_reached": target, "curriculum": current.to_dict()}
+                )
             continue
         progress.removed.add((base, target))
         log.info("%s -> %s %s: removing the edge and re-planning", base, target, record.outcome)
