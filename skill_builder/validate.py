@@ -25,6 +25,11 @@ def validate(cfg: Any) -> None:
     _check_ppo(cfg.ppo)
     _check_warmup(cfg)
     _check_transfer(cfg.transfer)
+    _require(
+        cfg.transfer.rejection_rule != "expected" or not cfg.transfer.rejection or cfg.budget.rejection_offset > 0,
+        "budget.rejection_offset=0 leaves transfer.rejection_rule=expected no progress to measure; "
+        "give a positive offset (or transfer.rejection_rule=paper)",
+    )
     _check_curriculum(cfg.curriculum)
     _check_logger(cfg.logger)
     _check_top_level(cfg)
@@ -87,6 +92,11 @@ def _check_ppo(p: Any) -> None:
     _require(p.activation in ("tanh", "relu"), f"ppo.activation '{p.activation}'; allowed: tanh, relu")
     _require(p.vec_env in ("dummy", "subproc"), f"ppo.vec_env '{p.vec_env}'; allowed: dummy, subproc")
     _require(0 < p.gamma <= 1, f"ppo.gamma={p.gamma} is outside (0, 1]")
+    _require(0 <= p.gae_lambda <= 1, f"ppo.gae_lambda={p.gae_lambda} is outside [0, 1]")
+    for key in ("clip_range", "max_grad_norm", "clip_obs"):
+        _require(getattr(p, key) > 0, f"ppo.{key}={getattr(p, key)} must be positive")
+    for key in ("ent_coef", "vf_coef"):
+        _require(getattr(p, key) >= 0, f"ppo.{key}={getattr(p, key)} must be >= 0")
     _require(p.learning_rate > 0, f"ppo.learning_rate={p.learning_rate} must be positive")
     _require(
         all(n > 0 for n in [*p.policy_net, *p.value_net]),
@@ -109,7 +119,7 @@ def _check_warmup(cfg: Any) -> None:
         f"transfer.warmup_batch_size={tr.warmup_batch_size} must be >= 0 (0: the whole batch in one step)",
     )
     _require(
-        cfg.mode.name not in ("transfer", "continual") or not tr.warmup or tr.warmup_steps < b.max_steps,
+        cfg.mode.name not in ("transfer", "continual", "matrix") or not tr.warmup or tr.warmup_steps < b.max_steps,
         f"transfer.warmup_steps={tr.warmup_steps} must be below budget.max_steps={b.max_steps}",
     )
 

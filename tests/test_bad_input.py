@@ -90,6 +90,12 @@ CASES = [
     ("unknown-activation", ["mode=train", "task=reach-v3", "ppo.activation=gelu"], "'gelu'"),
     ("unknown-vec-env", ["mode=train", "task=reach-v3", "ppo.vec_env=ray"], "'ray'"),
     ("gamma-zero", ["mode=train", "task=reach-v3", "ppo.gamma=0"], "ppo.gamma=0.0"),
+    ("gae-lambda-above-one", ["mode=train", "task=reach-v3", "ppo.gae_lambda=1.5"], "ppo.gae_lambda=1.5"),
+    ("clip-range-zero", ["mode=train", "task=reach-v3", "ppo.clip_range=0"], "ppo.clip_range=0.0"),
+    ("clip-obs-negative", ["mode=train", "task=reach-v3", "ppo.clip_obs=-1"], "ppo.clip_obs=-1.0"),
+    ("ent-coef-negative", ["mode=train", "task=reach-v3", "ppo.ent_coef=-0.1"], "ppo.ent_coef=-0.1"),
+    ("offset-zero-expected-rule", [*TRANSFER, "budget.rejection_offset=0"], "budget.rejection_offset=0 leaves"),
+    ("warmup-past-budget-in-matrix-mode", ["mode=matrix", "transfer.warmup_steps=9000"], "transfer.warmup_steps=9000"),
     ("unknown-value-init", [*TRANSFER, "transfer.value_init=bad"], "transfer.value_init 'bad'"),
     # the clone's normaliser, the rejection rule and the cap
     ("unknown-obs-norm", [*TRANSFER, "transfer.obs_norm=keep"], "transfer.obs_norm 'keep'"),
