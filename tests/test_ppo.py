@@ -109,6 +109,27 @@ def test_save_and_load_round_trip_with_plain_sb3(tmp_path) -> None:
         assert all(th.equal(a, b) for a, b in zip(_adam_moments(model), _adam_moments(loaded), strict=True))
 
 
+def test_a_saved_lean_model_holds_no_pickled_internals(tmp_path) -> None:
+    """A skill's model.zip is plain SB3 data: LeanPPO's derived attributes (the optimiser's raw
+    step function among them, pickled as bytecode) are set again on load, never saved."""
+    import json
+    import zipfile
+
+    from skill_builder.config import PPOConfig
+    from skill_builder.env.meta_world import env_factories
+    from skill_builder.rl.ppo import LeanPPO
+    from skill_builder.rl.training import ppo_kwargs
+
+    kw = ppo_kwargs(PPOConfig(n_envs=1, n_steps=100, batch_size=50, policy_net=[8], value_net=[8]), 0)
+    model = LeanPPO("MlpPolicy", DummyVecEnv(env_factories("reach-v3", 0, 1)), **kw).learn(200)
+    model.save(tmp_path / "m.zip")
+    with zipfile.ZipFile(tmp_path / "m.zip") as z:
+        data = json.loads(z.read("data"))
+    assert not {"_raw_step", "_lean_ok", "last_update"} & set(data)
+    loaded = LeanPPO.load(tmp_path / "m.zip", device="cpu")
+    assert loaded._lean_ok and loaded.last_update == {} and loaded._raw_step is model._raw_step
+
+
 def test_lean_ppo_never_imports_torch_dynamo() -> None:
     """Building, training, saving and loading LeanPPO leave torch._dynamo unimported (it costs
     1.5-2 s); plain SB3 imports it when it builds its optimiser, so the check can fail."""

@@ -159,6 +159,11 @@ class LeanPPO(PPO):
         self._lean_ok = self._lean_supported()
         self._raw_step = inspect.unwrap(type(self.policy.optimizer).step)
 
+    def _excluded_save_params(self) -> list[str]:
+        # set again by _setup_model on every load; the pickled optimiser step would tie a skill's
+        # model.zip to this Python's bytecode, which plain PPO.load must not depend on
+        return [*super()._excluded_save_params(), "last_update", "_lean_ok", "_raw_step"]
+
     def get_parameters(self) -> dict[str, dict]:
         with eager_optimizers():
             return super().get_parameters()
