@@ -102,6 +102,9 @@ def test_rejection_margin_and_patience() -> None:
     assert rule.rejected_at is None and rule.below == 0
     # a clear collapse (return near 0) is still rejected
     assert replay(RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2), _curve([2, 2])).rejected_at == 2
+    resumed = RejectionRule(ref, offset=0, window=1, margin=0.1, patience=2)
+    resumed.restore(rule.summary(), [])
+    assert resumed.summary() == rule.summary()  # resumed from a checkpoint, with its last check
 
 
 def test_rejection_waits_for_full_windows() -> None:
@@ -159,6 +162,7 @@ def test_expected_rule_resumes_from_its_checkpoint_state() -> None:
     assert first.rejected_at is None and first.below == 1
     resumed = ExpectedCostRule(_linear_seeds(), offset=10_000, patience=2)
     resumed.restore(first.summary(), _curve(returns[:11], 1000).to_dict("records"))
+    assert resumed.summary() == first.summary()  # its last check too: the record says what it saw
     rest = _curve(returns, 1000).iloc[11:]
     assert replay(resumed, rest).rejected_at == whole.rejected_at and resumed.checks == whole.checks
 

@@ -75,6 +75,12 @@ def _tally(rule: Any, below: bool, step: int) -> bool:
     return False
 
 
+def _restore_tally(rule: Any, state: dict[str, Any]) -> None:
+    """The counts and the last check of `rule` as a checkpoint's `state` (its summary) has them."""
+    rule.checks, rule.below = int(state["checks"]), int(state["below"])
+    rule.last = dict(state.get("last_check") or {})
+
+
 @dataclass
 class RejectionRule:
     """Reject when the transfer stays below (1 - margin) x the shifted reference for
@@ -104,7 +110,7 @@ class RejectionRule:
 
     def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         """Continue from a checkpoint's `state` (this rule needs no curve `rows`)."""
-        self.checks, self.below = int(state["checks"]), int(state["below"])
+        _restore_tally(self, state)
 
     def summary(self) -> dict[str, Any]:
         """What goes into the run record."""
@@ -210,7 +216,7 @@ class ExpectedCostRule:
 
     def restore(self, state: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         """Continue from a checkpoint's `state`, the history rebuilt from the curve's `rows`."""
-        self.checks, self.below = int(state["checks"]), int(state["below"])
+        _restore_tally(self, state)
         self.history = [(int(r["env_steps"]), float(r["mean_return"])) for r in rows if r["window_full"]]
 
     def summary(self) -> dict[str, Any]:
