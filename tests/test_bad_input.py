@@ -208,6 +208,18 @@ def test_corrupted_skill_is_one_line_error(world, tmp_path) -> None:
     assert not (store / "runs" / "reach-v3__drawer-close-v3").exists()
 
 
+def test_a_corrupted_scratch_record_of_the_target_is_one_line_error(world, tmp_path) -> None:
+    """The transfer's rejection reference, cap and scratch cost rest on every scratch seed of its
+    target: a corrupted record is named, not skipped."""
+    store = copy_store(world["store"], tmp_path / "store")
+    record = store / "runs" / "scratch__drawer-close-v3" / "seed0" / "record.json"
+    record.write_text(record.read_text()[:40])
+    before = snapshot(store)
+    result = cli_in_process(*TINY, *TRANSFER, f"store={store}", f"outputs={tmp_path / 'out'}")
+    assert_one_line_error(result, "unreadable scratch record")
+    assert "scratch__drawer-close-v3" in result.stderr and snapshot(store) == before
+
+
 def test_full_disk_keeps_the_old_file_and_leaves_no_temp_file(tmp_path, monkeypatch) -> None:
     # a full disk cannot be simulated across the CLI's subprocess without root tricks, so
     # fail the write in-process: the fsync before the rename reports ENOSPC

@@ -102,13 +102,16 @@ def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunR
 
 
 def scratch_records(store: Path, task: str) -> list[tuple[Path, RunRecord]]:
-    """Every readable scratch record of `task` in the store (seed folders only)."""
+    """Every scratch record of `task` in the store (seed folders only). An unreadable one is an
+    error naming it, as in planning: a reference, cap or scratch cost never rests on fewer seeds
+    than the store holds without a word."""
     out = []
     for folder in scratch_dirs(store, task):
         try:
             out.append((folder, read_record(folder)))
         except UserError as ex:
-            log.warning("skipped %s: %s", folder, ex)
+            why = f"unreadable scratch record in {folder} ({ex}); fix or move it aside, then run again"
+            raise UserError(why) from None
     return out
 
 
