@@ -167,6 +167,22 @@ def test_expected_rule_resumes_from_its_checkpoint_state() -> None:
     assert replay(resumed, rest).rejected_at == whole.rejected_at and resumed.checks == whole.checks
 
 
+@pytest.mark.parametrize("rule", ["expected", "paper"])
+def test_a_transfer_with_rejection_on_and_no_scratch_records_is_an_error(rule: str) -> None:
+    from pathlib import Path
+
+    from skill_builder.config import BudgetConfig, PPOConfig, TransferConfig
+    from skill_builder.errors import UserError
+    from skill_builder.rl.training import RunSpec, _rejection_rule
+
+    budget, transfer = BudgetConfig(name="t"), TransferConfig(rejection_rule=rule)
+    spec = RunSpec("drawer-close-v3", 0, PPOConfig(), budget, Path("/unused"), None, "reach-v3", transfer=transfer)
+    with pytest.raises(UserError, match="reach-v3 -> drawer-close-v3 has rejection on but no scratch records"):
+        _rejection_rule(spec)
+    spec.transfer = TransferConfig(rejection=False)
+    assert _rejection_rule(spec) is None
+
+
 @pytest.fixture(scope="module")
 def trained_store(tmp_path_factory, tiny_scratch_store):
     return copy_store(tiny_scratch_store, tmp_path_factory.mktemp("transfer") / "store")

@@ -26,6 +26,7 @@ from skill_builder.config import (
     TransferConfig,
 )
 from skill_builder.env.tasks import SCRATCH
+from skill_builder.errors import UserError
 from skill_builder.rl.callbacks import (
     ClampLogStd,
     LogPPODiagnostics,
@@ -481,17 +482,18 @@ def _callbacks(
 
 
 def _rejection_rule(spec: RunSpec) -> Rule | None:
-    """The transfer's rejection rule (`transfer.rejection_rule`); None for a scratch run, with
-    rejection off, or without the target's scratch records."""
+    """The transfer's rejection rule (`transfer.rejection_rule`); None for a scratch run or with
+    rejection off. A transfer with rejection on needs the target's scratch records."""
     tr, budget = spec.transfer, spec.budget
     if spec.base == SCRATCH or not tr.rejection:
         return None
+    if (spec.scratch_seeds if tr.rejection_rule == "expected" else spec.scratch_reference) is None:
+        raise UserError(
+            f"transfer {spec.base} -> {spec.task} has rejection on but no scratch records of its target "
+            "to compare with; train them first, or set transfer.rejection=false"
+        )
     if tr.rejection_rule == "expected":
-        if spec.scratch_seeds is None:
-            return None
         return ExpectedCostRule(spec.scratch_seeds, budget.rejection_offset, tr.rejection_patience)
-    if spec.scratch_reference is None:
-        return None
     offset, window = budget.rejection_offset, budget.success_window
     return RejectionRule(spec.scratch_reference, offset, window, tr.rejection_margin, tr.rejection_patience)
 
