@@ -177,6 +177,20 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
     assert _first_tree_and_prediction(cfg, Settings.from_cfg(cfg), weights, held, seed=0) == (None, None)
 
 
+def test_the_blind_random_rule_attempts_edges_no_record_measured() -> None:
+    """The real learner trains a transfer the blind rule picks whether or not it was measured; the
+    simulation attempts it at the pooled prior (here a certain success: prior strength 0, every
+    recorded transfer succeeded) for the store's ratio to scratch (a -> b: 20k of 80k)."""
+    scratch = {"a": 50_000, "b": 80_000, "c": 60_000}
+    records = [run("scratch", t, c, c) for t, c in scratch.items()]
+    records += [run("a", "b", 20_000, 20_000, s) for s in range(3)]
+    weights = edge_costs(records, TASKS, "expected")
+    totals = Model(records, TASKS, prior_strength=0.0).simulate(weights, "random", draws=200, seed=0).totals
+    options = [{c, c / 4} for c in scratch.values()]  # from scratch, or an unmeasured transfer
+    possible = {x + y + z for x in options[0] for y in options[1] for z in options[2]}
+    assert set(totals) <= possible and totals.min() < sum(scratch.values()) - 60_000  # a transfer paid a quarter
+
+
 def test_the_mean_of_a_study_shares_its_edges_draws() -> None:
     records = _store()
     weights = edge_costs(records, TASKS, "expected")

@@ -28,7 +28,8 @@ on mean weights is not always the one with the least expected total once its edg
 
 The learner plans on the point-estimate weights it is given, as the real one does; a random
 rule draws a new curriculum seed per simulated run, so its prediction covers the rule, not one
-of its trees. Not modelled yet: a scratch seed that never reached the threshold also removes the
+of its trees, and an edge it picks that no record measured is attempted like any other, at the
+pooled prior. Not modelled yet: a scratch seed that never reached the threshold also removes the
 edges out of its task (the learner's default `transfer.allow_failed_base=false`). With every
 edge certain (`prior_strength=0`, every attempt a success, one cost each) the simulation is the
 deterministic prediction exactly. Plain data only.
@@ -255,13 +256,17 @@ class Model:
                 tree = trees[state]
             task = next(t for t in tree.order if t not in learned)
             base = tree.parent[task]
-            if base == SCRATCH or (base, task) not in self.edges:
+            if base == SCRATCH:
                 total += scratch[task]
                 learned[task] = SCRATCH
                 continue
-            chance, pick = luck[(base, task)]
-            success = bool(chance < p[(base, task)])
-            total += self._pay(base, task, success, pick, scratch[task])
+            if (base, task) in self.edges:
+                chance, pick = luck[(base, task)]
+                success = bool(chance < p[(base, task)])
+                total += self._pay(base, task, success, pick, scratch[task])
+            else:  # an edge no record measured (the blind `random` rule picks them): the pooled prior
+                success, paid = self.draw_attempt(base, task, scratch[task], rng)
+                total += paid
             if success:
                 learned[task] = base
             else:
