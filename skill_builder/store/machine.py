@@ -14,6 +14,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from skill_builder import __version__
+
 VERSIONED = ("torch", "stable-baselines3", "metaworld", "mujoco", "gymnasium", "numpy")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
@@ -43,12 +45,13 @@ def version(package: str) -> str | None:
 
 
 def machine_type(packages: tuple[str, ...] = VERSIONED) -> dict[str, Any]:
-    """What decides a run's numbers besides its config: CPU model, platform, Python, versions."""
+    """What decides a run's numbers besides its config: CPU model, platform, Python, versions
+    (this package's among them)."""
     return {
         "cpu_model": cpu_model(),
         "platform": platform.platform(),
         "python": platform.python_version(),
-        "versions": {p: version(p) for p in packages},
+        "versions": {"skill-builder": __version__, **{p: version(p) for p in packages}},
     }
 
 
