@@ -14,6 +14,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "skill_builder"
 # Each layer may import only from the layers before it (and itself).
 LAYERS = [
+    "skill_builder",  # the package's __init__: its version, nothing else
     "errors",
     "config",
     "env",
@@ -78,7 +79,7 @@ def main(argv: list[str]) -> int:
         for a, bs in edges.items():
             layered.setdefault(layer(a), set()).update(layer(b) for b in bs if layer(b) != layer(a))
         for name in LAYERS:
-            print(f"{name:9s} -> {', '.join(sorted(layered.get(name, set()), key=LAYERS.index)) or '-'}")
+            print(f"{name:13s} -> {', '.join(sorted(layered.get(name, set()), key=LAYERS.index)) or '-'}")
     found_cycles, found_up = cycles(edges), upward(edges)
     for c in found_cycles:
         print("cycle:", " <-> ".join(c))
