@@ -78,18 +78,16 @@ def test_the_simulation_keeps_a_plan_per_state_and_pays_what_planning_every_stat
     assert len(set(afresh)) > 2  # failures and re-plans happen: the states differ between runs
 
 
-def test_the_model_reads_the_records_at_the_plan_s_threshold_and_leaves_out_runs_the_race_stopped() -> None:
+def test_the_model_reads_the_records_at_the_plan_s_threshold() -> None:
     from dataclasses import replace
 
     strict = [replace(r, threshold_steps={"0.95": None if r.cost is None else r.cost + 5_000}) for r in _store()]
-    stopped = RunRecord(task="b", base="a", seed=3, outcome="outrun", cost=None, env_steps=4_000, threshold=0.9)
     weights = edge_costs(strict, TASKS, "expected", threshold=0.95)
-    model = Model([*strict, stopped], TASKS, prior_strength=0.0, threshold=0.95)
+    model = Model(strict, TASKS, prior_strength=0.0, threshold=0.95)
     assert model.scratch["a"] == [55_000] and model.edge("a", "b").costs == [25_000] * 3
-    assert model.edge("a", "b").n == 3  # the stopped run is no failure of its edge
     prediction = model.simulate(weights, "optimal", draws=20, seed=0)
     assert np.all(prediction.totals == 55_000 + 25_000 + 35_000)  # the deterministic total at 0.95
-    assert Model([*strict, stopped], TASKS).scratch["a"] == [50_000]  # None: each record's own threshold
+    assert Model(strict, TASKS).scratch["a"] == [50_000]  # None: each record's own threshold
 
 
 def test_the_posterior_reads_three_of_three_as_likely_and_moves_with_a_new_attempt() -> None:

@@ -23,8 +23,10 @@ on mean weights is not always the one with the least expected total once its edg
   failure's share of the target's scratch cost from the store's transfers.
 - A scratch attempt costs one of the task's scratch seeds (censored: a seed that never reached
   the threshold counts the steps it spent, and keeps its skill, as the learner does).
-- Every record is read at the plan's threshold, and a run the race stopped (`outrun`) is left
-  out: it is censored, neither a success nor a failure of its edge.
+- Every record is read at the plan's threshold. A run the race stopped (`outrun`) counts as a
+  failure of its edge at the steps it spent, as in the planner's expected costs: the cautious
+  reading of a run that lost its race (left out, the race's winners alone would set the pooled
+  rate, and on a small store make every edge certain).
 
 The learner plans on the point-estimate weights it is given, as the real one does; a random
 rule draws a new curriculum seed per simulated run, so its prediction covers the rule, not one
@@ -47,7 +49,7 @@ import pandas as pd
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
 from skill_builder.plan.curriculum import Curriculum, plan_checked, repriced, validate_matrix
-from skill_builder.store.records import OUTRUN, RunRecord
+from skill_builder.store.records import RunRecord
 
 
 @dataclass
@@ -95,8 +97,7 @@ class Model:
         self.edges: dict[tuple[str, str], EdgeModel] = {}
         self.scratch: dict[str, list[float]] = {t: [] for t in tasks}
         for r in records:
-            # a run the race stopped is censored: it neither reached the threshold nor failed
-            s = None if r.outcome == OUTRUN else sample(r, threshold)
+            s = sample(r, threshold)
             if s is None or r.task not in self.scratch:
                 continue
             if r.base == SCRATCH:
