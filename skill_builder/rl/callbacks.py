@@ -17,6 +17,12 @@ from skill_builder.rl.rejection import Rule
 log = logging.getLogger(__name__)
 
 
+def at_least(rate: float, threshold: float) -> bool:
+    """A success rate at or above `threshold`, up to float rounding (a mean of 0/1 flags may land
+    a rounding step below the threshold it equals)."""
+    return rate >= threshold - 1e-12
+
+
 class RecordLearningCurve(BaseCallback):
     """Keep the last `window` training episodes and add a curve row whenever episodes end.
 
@@ -97,7 +103,7 @@ class RecordLearningCurve(BaseCallback):
         self.new_row = True
         if self.window_full:
             for t, step in self.reached.items():
-                if step is None and self.success_rate >= t - 1e-12:
+                if step is None and at_least(self.success_rate, t):
                     self.reached[t] = steps
 
 
@@ -112,7 +118,7 @@ class StopTrainingOnSuccessRate(BaseCallback):
 
     def _on_step(self) -> bool:
         curve = self.curve
-        if curve.new_row and curve.window_full and curve.success_rate >= self.threshold - 1e-12:
+        if curve.new_row and curve.window_full and at_least(curve.success_rate, self.threshold):
             self.reached_at = int(self.num_timesteps)
             return False
         return True

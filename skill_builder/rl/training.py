@@ -39,6 +39,7 @@ from skill_builder.rl.callbacks import (
     SaveSnapshots,
     StopAtCap,
     StopTrainingOnSuccessRate,
+    at_least,
 )
 from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRule, Rule, ScratchSeeds
 from skill_builder.rl.skill_models import clone_into
@@ -456,7 +457,7 @@ def _callbacks(
     if spec.base == SCRATCH and spec.save_skill != "never":
 
         def snapshot(threshold: float, model: Any) -> None:
-            if threshold >= stop_at - 1e-12:
+            if at_least(threshold, stop_at):
                 return  # the run stops here: its final skill is this snapshot
             skill = _save_skill(spec, model, start.venv, "snapshot", curve.success_rate, run_hash(spec), threshold)
             snapshots[f"{threshold:g}"] = skill.id
@@ -576,7 +577,7 @@ def _save_skill(
 
 def _already_stopped(curve: Any, stop_at: float) -> bool:
     """A resumed run whose curve already reached the stopping success rate."""
-    return curve.window_full and curve.success_rate >= stop_at - 1e-12 and bool(curve.rows)
+    return curve.window_full and at_least(curve.success_rate, stop_at) and bool(curve.rows)
 
 
 def _resume(spec: RunSpec, folder: Path, state: dict[str, Any]) -> tuple[Any, Any]:
