@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import math
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -114,13 +113,7 @@ def _reuse_scratch_run(settings: Settings, task: str, seed: int, out: Path, libr
         return None
     if skill is None or record.config_hash != settings.hash_for(SCRATCH):
         return None
-    copied = library.root / skill.id
-    if not copied.exists():
-        library.root.mkdir(parents=True, exist_ok=True)
-        tmp = library.root / f".{skill.id}.copy"
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(skill.path, tmp)
-        tmp.rename(copied)
+    library.copy_in(skill.path, skill.id)
     curve = read_curve(source)
     if record.cost is not None and record.env_steps > record.cost:
         curve = curve[curve["env_steps"] <= record.cost]

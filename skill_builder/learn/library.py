@@ -21,7 +21,6 @@ import functools
 import hashlib
 import json
 import logging
-import shutil
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -44,10 +43,10 @@ from skill_builder.learn.jobs import (
 )
 from skill_builder.plan.costs import fill_scratch
 from skill_builder.plan.curriculum import plan
-from skill_builder.store.files import file_sha256, read_json, write_json
+from skill_builder.store.files import read_json
 from skill_builder.store.layout import has_record, run_dir
 from skill_builder.store.records import RunRecord
-from skill_builder.store.skills import Skill, SkillLibrary
+from skill_builder.store.skills import Skill, SkillLibrary, checksum_problem
 
 log = logging.getLogger(__name__)
 
@@ -210,8 +209,10 @@ class _Selection:
 
     def problem(self, task: str, folder: Path, meta: dict[str, Any]) -> str | None:
         """What makes a skill of `task` unusable: its checksums, else its shapes (None: nothing)."""
-        problem = _checksum_problem(folder, meta)
-        if problem is None:
+        problem = checksum_problem(folder, meta)
+        if problem is not None:
+            problem = f"is corrupted: {problem}"
+        else:
             self.wanted = self.wanted or _shape_wanted(self.settings, task)
             problem = _shape_problem(meta, self.wanted)
         return problem
@@ -301,34 +302,17 @@ def _choose(task: str, entries: list[tuple[Path, dict[str, Any]]], selection: _S
     return None
 
 
-def _checksum_problem(folder: Path, meta: dict[str, Any]) -> str | None:
-    """Which of a skill's files is missing or fails its checksum (None: all match)."""
-    for name, digest in meta.get("files", {}).items():
-        if not (folder / name).exists():
-            return f"is corrupted: {name} is missing"
-        if file_sha256(folder / name) != digest:
-            return f"is corrupted: {name} does not match its checksum"
-    return None
-
-
 def install(skill: LibrarySkill, library: SkillLibrary, source: str) -> Skill:
     """Copy a library skill into a run's own `library` (same id and files), its meta.json
     gaining `source` (the library, folder, id and key it came from); an existing copy is kept."""
-    target = library.root / skill.id
-    if target.exists():
+    if (library.root / skill.id).exists():
         return library.get(skill.id)
-    library.root.mkdir(parents=True, exist_ok=True)
-    tmp = library.root / f".{skill.id}.copy"
-    shutil.rmtree(tmp, ignore_errors=True)
-    shutil.copytree(skill.path, tmp)
-    meta = read_json(tmp / "meta.json")
+    meta = read_json(skill.path / "meta.json")
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "schema_version")}
     if meta.get("source"):
         meta["origin"] = meta.get("origin") or meta["source"]  # where it first came from
     meta["source"] = {"library": source, "path": str(skill.path), "id": skill.id, "key": skill.key}
-    write_json(tmp / "meta.json", meta)
-    tmp.rename(target)
-    return library.get(skill.id)
+    return library.copy_in(skill.path, skill.id, meta)
 
 
 def own_skill(library: SkillLibrary, task: str, skill_id: str) -> LibrarySkill:

@@ -13,6 +13,7 @@ half-written skill that loads.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import tempfile
 import time
@@ -85,10 +86,24 @@ class SkillLibrary:
         if not (path / "meta.json").exists():
             raise UserError(f"no skill '{skill_id}' in {self.root}")
         meta = read_json(path / "meta.json")
-        for name, digest in meta.get("files", {}).items():
-            if not (path / name).exists() or file_sha256(path / name) != digest:
-                raise UserError(f"corrupted skill {path}: {name} does not match its checksum")
+        problem = checksum_problem(path, meta)
+        if problem is not None:
+            raise UserError(f"corrupted skill {path}: {problem}")
         return Skill(path, meta)
+
+    def copy_in(self, folder: Path, skill_id: str, meta: dict[str, Any] | None = None) -> Skill:
+        """The skill in `folder` copied into this library under `skill_id` (an existing copy is
+        kept), its meta.json replaced by `meta` when given; written aside, then renamed in."""
+        target = self.root / skill_id
+        if not target.exists():
+            self.root.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(dir=self.root, prefix=f".{skill_id}."))
+            shutil.copytree(folder, tmp, dirs_exist_ok=True)
+            if meta is not None:
+                write_json(tmp / "meta.json", meta)
+            with contextlib.suppress(FileExistsError):  # another job copied it in first: the same files
+                publish_dir(tmp, target)
+        return self.get(skill_id)
 
     def list(self) -> list[Skill]:
         """All complete skills, oldest first (unreadable ones are skipped)."""
@@ -114,6 +129,16 @@ class SkillLibrary:
             return None
         matches.sort(key=lambda s: (s.meta.get("outcome") == "success", s.meta.get("created", 0)))
         return self.get(matches[-1].id)
+
+
+def checksum_problem(folder: Path, meta: dict[str, Any]) -> str | None:
+    """Which of a skill's files is missing or fails its checksum (None: all match)."""
+    for name, digest in meta.get("files", {}).items():
+        if not (folder / name).exists():
+            return f"{name} is missing"
+        if file_sha256(folder / name) != digest:
+            return f"{name} does not match its checksum"
+    return None
 
 
 def policy_shape(model: Any) -> dict[str, Any]:
