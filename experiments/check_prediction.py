@@ -52,11 +52,12 @@ def main() -> None:
     tasks = list(summaries[0]["tasks"])
     budget = max(r.config.get("budget", {}).get("max_steps", 0) for r in records)
     weights = fill_scratch(edge_costs(records, tasks, "expected"), budget)
-    p = Model(records, tasks, args.prior_strength).simulate(weights, args.rule, args.draws, seed=0).to_dict()
+    model = Model(records, tasks, args.prior_strength)
+    p = model.simulate(weights, args.rule, args.draws, seed=0).to_dict()
     print(
         f"{args.store.name}, {args.rule}: predictive mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, "
         f"{p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}] ({args.draws} draws, prior strength "
-        f"{args.prior_strength:g})"
+        f"{args.prior_strength:g}; the records' own maximum-likelihood strength: {model.fitted_prior_strength():.2g})"
     )
     runs = args.runs if args.runs is not None else [args.store, args.store / "out_of_sample"]
     summaries = [s for store in runs if store.exists() for s in load_summaries(store, args.rule)]

@@ -189,6 +189,24 @@ def test_the_blind_random_rule_attempts_edges_no_record_measured() -> None:
     assert set(totals) <= possible and totals.min() < sum(scratch.values()) - 60_000  # a transfer paid a quarter
 
 
+def test_the_fitted_prior_strength_tells_all_or_nothing_edges_from_edges_alike() -> None:
+    tasks = ["a", "b", "c", "d"]
+    scratch = [run("scratch", t, 50_000, 50_000) for t in tasks]
+    pairs = [(b, t) for b in tasks for t in tasks if b != t]
+
+    def edges(successes: list[int]) -> list[RunRecord]:  # each edge 4 attempts, `successes[i]` of them succeed
+        return [
+            run(b, t, 10_000 if s < k else None, 10_000, s)
+            for (b, t), k in zip(pairs, successes, strict=True)
+            for s in range(4)
+        ]
+
+    split = Model(scratch + edges([4, 0] * 6), tasks).fitted_prior_strength()  # each edge sure or hopeless
+    alike = Model(scratch + edges([2] * 12), tasks).fitted_prior_strength()  # every edge a coin flip
+    assert split < 1 and alike >= 100
+    assert Model(scratch + edges([4] * 12), tasks).fitted_prior_strength() == float("inf")
+
+
 def test_the_mean_of_a_study_shares_its_edges_draws() -> None:
     records = _store()
     weights = edge_costs(records, TASKS, "expected")

@@ -123,6 +123,23 @@ class Model:
         """What the records say of the edge (nothing, for an edge never run)."""
         return self.edges.get((base, target), EdgeModel(0, 0, [], []))
 
+    def fitted_prior_strength(self, grid: Sequence[float] = tuple(np.geomspace(0.1, 1000, 81))) -> float:
+        """The prior strength the records themselves favour: the maximum, on `grid`, of the
+        beta-binomial marginal likelihood of every edge's k successes in n attempts around the
+        pooled rate (large: the edges look alike; small: each edge is all or nothing)."""
+        from scipy.special import betaln
+
+        counts = [(e.k, e.n) for e in self.edges.values() if e.n]
+        m = self.pooled
+        if not counts or not 0 < m < 1:
+            return math.inf  # every attempt alike: nothing tells the edges apart
+
+        def loglik(s: float) -> float:
+            a, b = s * m, s * (1 - m)
+            return sum(betaln(a + k, b + n - k) - betaln(a, b) for k, n in counts)
+
+        return float(max(grid, key=loglik))
+
     def posterior_mean(self, base: str, target: str) -> float:
         """The edge's posterior mean success probability (the pooled rate for an edge never run)."""
         e = self.edge(base, target)
