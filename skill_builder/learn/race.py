@@ -23,7 +23,6 @@ race resumes: the runs already at a rung are reused and the same decisions are t
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -35,7 +34,7 @@ from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jobs, scratch_reached, stage_progress
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
-from skill_builder.plan.race import SeedRule, Weights, curve_signal, mean_signal, next_measurements
+from skill_builder.plan.race import SeedRule, Weights, curve_signal, decide_rung, mean_signal, next_measurements
 from skill_builder.store.layout import has_record, run_dir, scratch_dirs
 from skill_builder.store.records import (
     OUTRUN,
@@ -229,35 +228,22 @@ def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: i
 
 
 def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
-    """The race's decision at rung `at`: a winner ends it, else the halving thins it."""
+    """The race's decision at rung `at` (plan/race.py's `decide_rung`, on the records)."""
     records = {b: read_record(run_dir(settings.store, b, race.target, race.seed)) for b in race.alive}
     hits = {b: r.cost for b, r in records.items() if r.cost is not None and r.cost <= at}
     # still running at this rung: paused there, or stopped by the scheduler (a race resumed from
     # its records meets the arms it stopped at this rung as outrun), or ended later (a race run
     # again meets its winner and the runs carried to their end): the same decision every time
     running = [b for b, r in records.items() if r.outcome in ("paused", OUTRUN) or r.env_steps > at]
-    if hits:
-        winner = min(hits, key=lambda b: (hits[b], b))
-        stop = max(int(hits[winner] * (1 + cfg.margin)), at)
-        why = f"outrun by {winner} (threshold at {hits[winner]:,} env steps, margin {cfg.margin:g})"
-        race.stops.update({b: (stop, why) for b in running})
-        race.alive = []
-        return
-    if not running or (len(running) == 1 and not cfg.vs_scratch):
-        race.stops.update({b: (None, "") for b in running})  # a lone arm runs to its own end
-        race.alive = []
-        return
-    signal = {b: curve_signal(read_curve(run_dir(settings.store, b, race.target, race.seed)), at) for b in running}
-    ranked = sorted(running, key=lambda b: signal[b], reverse=True)
-    keep = ranked[: math.ceil(len(ranked) / 2)]
-    for b in ranked[len(keep) :]:
-        race.stops[b] = (at, f"halving at {at:,} env steps: ranked {ranked.index(b) + 1} of {len(ranked)}")
-    if cfg.vs_scratch:
-        scratch = mean_signal([read_curve(d) for d in scratch_dirs(settings.store, race.target)], at)
-        for b in [b for b in keep if signal[b] < scratch]:
-            keep.remove(b)
-            race.stops[b] = (at, f"behind the scratch curve at {at:,} env steps")
-    race.alive = keep
+
+    def signal(base: str) -> tuple[float, ...]:
+        return curve_signal(read_curve(run_dir(settings.store, base, race.target, race.seed)), at)
+
+    def scratch() -> tuple[float, ...]:
+        return mean_signal([read_curve(d) for d in scratch_dirs(settings.store, race.target)], at)
+
+    race.alive, stops = decide_rung(at, hits, running, signal, cfg.margin, scratch if cfg.vs_scratch else None)
+    race.stops.update(stops)
 
 
 def _mark_outrun(settings: Settings, race: Race) -> None:

@@ -25,6 +25,7 @@ import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -83,37 +84,77 @@ class Halving:
             raise ValueError(f"halving needs first > 0 and factor > 1 (got first={self.first}, factor={self.factor})")
 
 
+Stops = dict[Any, tuple[int | None, str]]  # arm -> (the steps it stops at, None: its own end; why)
+
+
+def decide_rung(
+    at: float,
+    hits: dict[Any, int],
+    running: Sequence[Any],
+    signal: Callable[[Any], tuple[float, ...]],
+    margin: float,
+    scratch: Callable[[], tuple[float, ...]] | None = None,
+) -> tuple[list[Any], Stops]:
+    """One rung of a race, the replay's and the real race's: the arms that go on, and where the
+    others stop. `hits`: the arms that reached the threshold by the rung, with their steps to it;
+    `running`: the arms that had not ended by then; `signal`: an arm's curve at the rung;
+    `scratch`: the target's scratch signal there (None: no scratch arm). A hit ends the race: the
+    arms still running go on to (1 + margin) x the first's steps, at least to the rung (an infinite
+    margin: to their own ends). Else the worse half stops (ties keep the arms' order), and every arm
+    below the scratch curve; a lone arm runs to its own end unless the scratch arm can stop it."""
+    if hits:
+        winner = min(hits, key=lambda k: (hits[k], str(k)))
+        stop = None if math.isinf(margin) else max(int(hits[winner] * (1 + margin)), int(at))
+        why = f"outrun by {winner} (threshold at {hits[winner]:,} env steps, margin {margin:g})"
+        return [], {k: (stop, why) for k in running}
+    if not running or (len(running) == 1 and scratch is None):
+        return [], {k: (None, "") for k in running}
+    now = {k: signal(k) for k in running}
+    ranked = sorted(running, key=lambda k: now[k], reverse=True)
+    keep = ranked[: math.ceil(len(ranked) / 2)]
+    rung = f"{int(at):,} env steps"
+    stops: Stops = {k: (int(at), f"halving at {rung}: ranked {i + 1} of {len(ranked)}") for i, k in enumerate(ranked)}
+    stops = {k: v for k, v in stops.items() if k not in keep}
+    if scratch is not None:
+        line = scratch()
+        for k in [k for k in keep if now[k] < line]:
+            keep.remove(k)
+            stops[k] = (int(at), f"behind the scratch curve at {rung}")
+    return keep, stops
+
+
 def race_steps(arms: Sequence[RunRecord], margin: float, halving: Halving | None = None) -> list[int]:
     """The env steps each arm of one race gets: all advance in lockstep, and the ones still
     running stop at (1 + margin) x the first arm's steps to the threshold (an infinite margin,
     or no arm reaching it, runs every arm to its own end); with `halving`, the worse half of the
-    arms still running also stops at each of its rungs."""
+    arms still running also stops at each of its rungs (`decide_rung`)."""
     if margin < 0:
         raise ValueError(f"margin={margin} must be at least 0 (the winner runs to its own cost)")
     ends = [spent_at(r) for r in arms]
     given = list(ends)
-    alive = list(range(len(arms)))
-    at: float = halving.first if halving else math.inf
-    while True:
-        hits = [arms[i].cost for i in alive if arms[i].cost is not None and arms[i].cost <= at]
-        if hits:  # the first arm still running to reach the threshold ends the race
-            stop = math.inf if math.isinf(margin) else int(min(hits) * (1 + margin))
-            # with rungs, the arms have already run to this rung when the hit is seen
-            stop = max(stop, int(at)) if halving else stop
-            return [min(given[i], stop) if i in alive else given[i] for i in range(len(arms))]
-        running = [i for i in alive if ends[i] > at]
-        if halving is None or not running or (len(running) == 1 and halving.scratch is None):
-            return given
-        now = {i: halving.signal(arms[i], int(at)) for i in running}
-        ranked = sorted(running, key=lambda i: now[i], reverse=True)
-        alive = ranked[: math.ceil(len(ranked) / 2)]
-        if halving.scratch is not None:
-            alive = [i for i in alive if now[i] >= halving.scratch(arms[i].task, int(at))]
-        for i in set(running) - set(alive):
-            given[i] = int(at)
-        if not alive:
-            return given
+    if halving is None:  # one decision, once every arm has ended: the first to the threshold
+        hits = {i: int(r.cost) for i, r in enumerate(arms) if r.cost is not None}
+        if hits and not math.isinf(margin):
+            stop = int(min(hits.values()) * (1 + margin))
+            given = [min(g, stop) for g in given]
+        return given
+    alive, at = list(range(len(arms))), float(halving.first)
+    scratch = halving.scratch
+    while alive:
+        hits = {i: int(arms[i].cost) for i in alive if arms[i].cost is not None and arms[i].cost <= at}
+        line = None if scratch is None else (lambda at=at: scratch(arms[0].task, int(at)))
+        alive, stops = decide_rung(
+            at,
+            hits,
+            [i for i in alive if ends[i] > at],
+            lambda i, at=at: halving.signal(arms[i], int(at)),
+            margin,
+            line,
+        )
+        for i, (steps, _) in stops.items():
+            given[i] = given[i] if steps is None else min(given[i], steps)
         at *= halving.factor
+    return given
 
 
 def cut(record: RunRecord, steps: int) -> RunRecord:
