@@ -273,7 +273,7 @@ def test_read_matrix_names_a_duplicated_row(tmp_path) -> None:
     path.write_text("base,reach-v3,push-v3\nscratch,10,20\nreach-v3,,5\nreach-v3,1,2\n")
     with pytest.raises(UserError) as info:
         read_matrix(path, TASKS)
-    assert str(info.value) == f"matrix file {path}: row 'reach-v3' appears more than once; one row per base"
+    assert str(info.value) == f"matrix file {path} has duplicate rows: reach-v3"
     path.write_text("base,reach-v3,reach-v3\nscratch,10,20\n")
     with pytest.raises(UserError, match="column 'reach-v3' appears more than once"):
         read_matrix(path)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import itertools
 import logging
 import math
 from collections.abc import Iterable
@@ -318,7 +319,10 @@ def write_pairs(pairs: pd.DataFrame, path: Path) -> None:
 
 
 def read_matrix(path: Path, tasks: list[str] | None = None) -> pd.DataFrame:
-    """Read and validate a cost-matrix CSV (as written by `write_matrix`)."""
+    """Read a cost-matrix CSV (as written by `write_matrix`): its cells parsed here, the matrix
+    checked by `curriculum.validate_matrix` (errors name the file)."""
+    from skill_builder.plan.curriculum import validate_matrix
+
     path = Path(path)
     if not path.exists():
         raise UserError(f"matrix file {path} does not exist")
@@ -332,39 +336,17 @@ def read_matrix(path: Path, tasks: list[str] | None = None) -> pd.DataFrame:
         raise UserError(
             f"matrix file {path}: first column must be 'base', got '{raw.columns[0] if len(raw.columns) else ''}'"
         )
-    repeated = sorted({c for c in header if header.count(c) > 1})
+    repeated = sorted({c for c in header if header.count(c) > 1})  # pandas renames them: checked here
     if repeated:
         raise UserError(f"matrix file {path}: column '{repeated[0]}' appears more than once; one column per target")
-    repeated = raw["base"][raw["base"].duplicated()].tolist()
-    if repeated:
-        raise UserError(f"matrix file {path}: row '{repeated[0]}' appears more than once; one row per base")
     raw = raw.set_index("base")
-    if SCRATCH not in raw.index:
-        raise UserError(f"matrix file {path}: no '{SCRATCH}' row; rows are {', '.join(raw.index)}")
     costs = pd.DataFrame(index=raw.index, columns=raw.columns, dtype=float)
-    for base in raw.index:
-        for task in raw.columns:
-            cell = str(raw.at[base, task]).strip()
-            if cell == "" or cell.lower() == "nan":
-                costs.loc[base, task] = np.nan
-                continue
-            try:
-                value = float(cell)
-            except ValueError:
-                raise UserError(
-                    f"matrix file {path}: non-numeric cost '{cell}' at {base} -> {task}; costs are env steps"
-                ) from None
-            if value < 0 or not np.isfinite(value):
-                raise UserError(f"matrix file {path}: bad cost {cell} at {base} -> {task}; costs must be >= 0")
-            costs.loc[base, task] = value
-    if tasks is not None:
-        missing = [t for t in tasks if t not in costs.columns]
-        extra = [t for t in costs.columns if t not in tasks]
-        if missing or extra:
+    for (i, base), (j, task) in itertools.product(enumerate(raw.index), enumerate(raw.columns)):
+        cell = str(raw.iat[i, j]).strip()
+        try:
+            costs.iat[i, j] = np.nan if cell == "" or cell.lower() == "nan" else float(cell)
+        except ValueError:
             raise UserError(
-                f"matrix file {path}: its tasks differ from the task set "
-                f"(missing: {', '.join(missing) or 'none'}; not in the task set: {', '.join(extra) or 'none'})"
-            )
-        costs = costs.reindex(index=[SCRATCH, *[t for t in tasks if t in costs.index]], columns=tasks)
-    costs.index.name = "base"
-    return costs
+                f"matrix file {path}: non-numeric cost '{cell}' at {base} -> {task}; costs are env steps"
+            ) from None
+    return validate_matrix(costs, tasks, name=f"matrix file {path}")

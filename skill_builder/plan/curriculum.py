@@ -106,9 +106,10 @@ def _fmt_cost(x: float) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:g}"
 
 
-def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.DataFrame:
+def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None, name: str = "cost matrix") -> pd.DataFrame:
     """Check a cost matrix and return a float copy: rows `scratch` then the tasks that
-    have a row, columns the tasks (in `tasks` order if given, else the matrix's)."""
+    have a row, columns the tasks (in `tasks` order if given, else the matrix's). Errors name
+    the matrix as `name` (a file's path, for one read from disk)."""
     if not isinstance(costs, pd.DataFrame):
         raise UserError(f"cost matrix must be a pandas DataFrame, got {type(costs).__name__}")
     columns = [str(c) for c in costs.columns]
@@ -116,11 +117,11 @@ def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.D
     for what, names in (("column", columns), ("row", index)):
         dups = sorted({n for n in names if names.count(n) > 1})
         if dups:
-            raise UserError(f"cost matrix has duplicate {what}s: {', '.join(dups)}")
+            raise UserError(f"{name} has duplicate {what}s: {', '.join(dups)}")
     if SCRATCH not in index:
-        raise UserError(f"cost matrix has no '{SCRATCH}' row; rows are {', '.join(index) or 'none'}")
+        raise UserError(f"{name} has no '{SCRATCH}' row; rows are {', '.join(index) or 'none'}")
     if SCRATCH in columns:
-        raise UserError(f"cost matrix has a '{SCRATCH}' column; columns must be tasks ('{SCRATCH}' is a base)")
+        raise UserError(f"{name} has a '{SCRATCH}' column; columns must be tasks ('{SCRATCH}' is a base)")
     if tasks is not None:
         tasks = [str(t) for t in tasks]
         if SCRATCH in tasks or len(set(tasks)) != len(tasks):
@@ -129,16 +130,14 @@ def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.D
         extra = [c for c in columns if c not in tasks]
         if missing or extra:
             raise UserError(
-                "cost matrix tasks differ from the task set (missing: "
+                f"{name}: its tasks differ from the task set (missing: "
                 f"{', '.join(missing) or 'none'}; not in the task set: {', '.join(extra) or 'none'})"
             )
     else:
         tasks = columns
     stray = [r for r in index if r != SCRATCH and r not in tasks]
     if stray:
-        raise UserError(
-            f"cost matrix row '{stray[0]}' is not a task; rows are '{SCRATCH}' or one of: {', '.join(tasks)}"
-        )
+        raise UserError(f"{name}: row '{stray[0]}' is not a task; rows are '{SCRATCH}' or one of: {', '.join(tasks)}")
 
     frame = costs.copy()
     frame.index, frame.columns = index, columns
@@ -150,12 +149,10 @@ def validate_matrix(costs: pd.DataFrame, tasks: list[str] | None = None) -> pd.D
             if cell is None or (not isinstance(cell, str) and pd.isna(cell)):
                 continue
             if isinstance(cell, bool | np.bool_) or not isinstance(cell, numbers.Real):
-                raise UserError(f"cost matrix has a non-numeric cost {cell!r} at {base} -> {task}; costs are env steps")
+                raise UserError(f"{name} has a non-numeric cost {cell!r} at {base} -> {task}; costs are env steps")
             value = float(cell)
             if not math.isfinite(value) or value < 0:
-                raise UserError(
-                    f"cost matrix has a bad cost {value} at {base} -> {task}; costs must be finite and >= 0"
-                )
+                raise UserError(f"{name} has a bad cost {value} at {base} -> {task}; costs must be finite and >= 0")
             out.at[base, task] = value
     out.index.name = "base"
     return out
