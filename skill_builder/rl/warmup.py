@@ -75,16 +75,19 @@ def collect(model: Any, venv: Any, n_steps: int) -> Batch:
     clip = venv.clip_obs
     # VecNormalize hands back an episode's last observation normalised and clipped: unclipped,
     # unnormalize_obs recovers it exactly (clipped under a skill's near-constant features, it
-    # would not); the policy still sees the clipped observations
+    # would not); the policy still sees the observations clipped, as VecNormalize clips them
     venv.clip_obs = np.inf
     try:
-        steps = _steps(model, venv, max(1, math.ceil(n_steps / venv.num_envs)), clip)
+        horizon = max(1, math.ceil(n_steps / venv.num_envs))
+        steps = _steps(model, venv, horizon, clip if venv.norm_obs else np.inf)
     finally:
         venv.clip_obs = clip
     return Batch(*steps, time.perf_counter() - t0)
 
 
-def _steps(model: Any, venv: Any, horizon: int, clip: float) -> tuple:
+def _steps(
+    model: Any, venv: Any, horizon: int, clip: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[list[dict[str, Any]]]]:
     """`collect`'s loop: observations, rewards, dones, following observations and infos."""
     obs_norm = np.clip(venv.reset(), -clip, clip)
     raw = venv.get_original_obs()
