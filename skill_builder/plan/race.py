@@ -112,9 +112,9 @@ def decide_rung(
     now = {k: signal(k) for k in running}
     ranked = sorted(running, key=lambda k: now[k], reverse=True)
     keep = ranked[: math.ceil(len(ranked) / 2)]
-    rung = f"{int(at):,} env steps"
-    stops: Stops = {k: (int(at), f"halving at {rung}: ranked {i + 1} of {len(ranked)}") for i, k in enumerate(ranked)}
-    stops = {k: v for k, v in stops.items() if k not in keep}
+    rung, n = f"{int(at):,} env steps", len(ranked)
+    dropped = [(i, k) for i, k in enumerate(ranked) if k not in keep]
+    stops: Stops = {k: (int(at), f"halving at {rung}: ranked {i + 1} of {n}") for i, k in dropped}
     if scratch is not None:
         line = scratch()
         for k in [k for k in keep if now[k] < line]:
