@@ -88,6 +88,32 @@ def test_loading_a_skill_leaves_the_random_streams_of_the_run_alone(base_skill) 
     assert draws[0] != draws[1]
 
 
+def test_evaluating_a_skill_draws_its_actions_from_its_own_seed(base_skill, monkeypatch) -> None:
+    """The summary's success_at_end (forgetting) is a function of the skill and the evaluation
+    seed, not of what the process drew before; and the caller's streams are left alone."""
+    from skill_builder.rl import evaluation
+    from skill_builder.rl.ppo import LeanPPO
+
+    library, skill = base_skill
+    seen, predict = [], LeanPPO.predict
+
+    def record(self, obs, **kw):
+        action, state = predict(self, obs, **kw)
+        seen.append(action.copy())
+        return action, state
+
+    monkeypatch.setattr(LeanPPO, "predict", record)
+    runs = []
+    for caller in (1, 2):
+        th.manual_seed(caller)
+        before = th.get_rng_state().clone()
+        evaluation.success_rate(library, skill, episodes=1, seed=0)
+        assert th.equal(th.get_rng_state(), before)
+        runs.append(np.array(seen))
+        seen.clear()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
 def test_preserve_acts_like_the_base_on_base_observations(base_skill) -> None:
     library, skill = base_skill
     base_model, stats = load_skill(library, skill)

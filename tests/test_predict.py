@@ -187,6 +187,11 @@ def test_the_blind_random_rule_attempts_edges_no_record_measured() -> None:
     options = [{c, c / 4} for c in scratch.values()]  # from scratch, or an unmeasured transfer
     possible = {x + y + z for x in options[0] for y in options[1] for z in options[2]}
     assert set(totals) <= possible and totals.min() < sum(scratch.values()) - 60_000  # a transfer paid a quarter
+    # no prior and no attempt: an unmeasured edge succeeds at the store's rate, not surely
+    model = Model(_store(), TASKS, prior_strength=0.0)
+    rng = np.random.default_rng(0)
+    wins = [model.draw_attempt("b", "a", 50_000, rng)[0] for _ in range(400)]
+    assert model.posterior_mean("b", "a") == model.pooled == 0.5 and 0.4 < np.mean(wins) < 0.6
 
 
 def test_the_fitted_prior_strength_tells_all_or_nothing_edges_from_edges_alike() -> None:

@@ -63,6 +63,21 @@ def test_crash_mid_write_leaves_no_skill(tmp_path, monkeypatch) -> None:
     assert lib.list() == [] and list(tmp_path.iterdir()) == []
 
 
+def test_a_skill_copied_in_keeps_its_id_and_a_failed_copy_leaves_nothing(tmp_path, monkeypatch) -> None:
+    import skill_builder.store.skills as skills
+
+    source = SkillLibrary(tmp_path / "source").save(_model(), _stats(), META)
+    lib = SkillLibrary(tmp_path / "run")
+    monkeypatch.setattr(skills, "write_json", lambda *a, **k: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError):
+        lib.copy_in(source.path, source.id, {**source.meta, "source": "elsewhere"})
+    assert lib.list() == [] and list(lib.root.iterdir()) == []  # no half-written folder, listed or not
+    monkeypatch.undo()
+    copied = lib.copy_in(source.path, source.id, {**source.meta, "source": "elsewhere"})
+    assert copied.id == source.id and copied.meta["source"] == "elsewhere"
+    assert lib.copy_in(source.path, source.id).meta["source"] == "elsewhere"  # an existing copy is kept
+
+
 def test_corrupted_skill_is_detected(tmp_path) -> None:
     lib = SkillLibrary(tmp_path)
     skill = lib.save(_model(), _stats(), META)

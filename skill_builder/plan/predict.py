@@ -147,6 +147,8 @@ class Model:
         return (self.prior_strength * self.pooled + e.k) / weight if weight > 0 else self.pooled
 
     def _p(self, edge: EdgeModel, rng: np.random.Generator) -> float:
+        if edge.n == 0 and self.prior_strength <= 0:
+            return self.pooled  # no prior and no attempt: the store's rate, as posterior_mean says
         a = self.prior_strength * self.pooled + edge.k
         b = self.prior_strength * (1 - self.pooled) + edge.n - edge.k
         if a <= 0 or b <= 0:  # no prior and all attempts alike: the edge is certain

@@ -117,7 +117,7 @@ def decide_rung(
     stops: Stops = {k: (int(at), f"halving at {rung}: ranked {i + 1} of {n}") for i, k in dropped}
     if scratch is not None:
         line = scratch()
-        for k in [k for k in keep if now[k] < line]:
+        for k in [k for k in keep if not now[k] >= line]:  # a NaN signal counts as behind
             keep.remove(k)
             stops[k] = (int(at), f"behind the scratch curve at {rung}")
     return keep, stops

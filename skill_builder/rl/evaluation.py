@@ -21,7 +21,20 @@ def success_rate(
 ) -> float:
     """Success rate of `skill` over `episodes` fresh episodes of its task (goals resampled),
     with its stored observation statistics frozen and normalised as the preset `ppo` does
-    (its clip and epsilon; None: VecNormalize's defaults)."""
+    (its clip and epsilon; None: VecNormalize's defaults). Its actions are drawn from `seed`,
+    and the caller's random streams are left as they were."""
+    from stable_baselines3.common.utils import set_random_seed
+
+    from skill_builder.rl.checkpoint import kept_rng
+
+    with kept_rng():
+        set_random_seed(seed)
+        return _success_rate(library, skill, episodes, seed, deterministic, ppo, **env_kw)
+
+
+def _success_rate(
+    library: SkillLibrary, skill: Skill, episodes: int, seed: int, deterministic: bool, ppo: Any, **env_kw: Any
+) -> float:
     from stable_baselines3.common.vec_env import VecNormalize
 
     from skill_builder.env.meta_world import make_vec_env

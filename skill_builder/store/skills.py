@@ -98,17 +98,22 @@ class SkillLibrary:
         if not target.exists():
             self.root.mkdir(parents=True, exist_ok=True)
             tmp = Path(tempfile.mkdtemp(dir=self.root, prefix=f".{skill_id}."))
-            shutil.copytree(folder, tmp, dirs_exist_ok=True)
-            if meta is not None:
-                write_json(tmp / "meta.json", meta)
-            with contextlib.suppress(FileExistsError):  # another job copied it in first: the same files
-                publish_dir(tmp, target)
+            try:
+                shutil.copytree(folder, tmp, dirs_exist_ok=True)
+                if meta is not None:
+                    write_json(tmp / "meta.json", meta)
+                with contextlib.suppress(FileExistsError):  # another job copied it in first: the same files
+                    publish_dir(tmp, target)
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)  # gone already once published
         return self.get(skill_id)
 
     def list(self) -> list[Skill]:
         """All complete skills, oldest first (unreadable ones are skipped)."""
         skills = []
         for meta_path in sorted(self.root.glob("*/meta.json")):
+            if meta_path.parent.name.startswith("."):
+                continue  # a skill being written (or one a killed process left half-written)
             try:
                 skills.append(Skill(meta_path.parent, read_json(meta_path)))
             except UserError:
