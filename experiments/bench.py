@@ -176,14 +176,11 @@ class _LearnTimer:
 
 def ppo_preset(name: str) -> Any:
     """The PPOConfig of the `conf/ppo` preset `name`."""
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from skill_builder.config import CONF_DIR, register
+    from skill_builder.config import compose_config
 
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return OmegaConf.to_object(compose(config_name="config", overrides=[f"ppo={name}"]).ppo)
+    return OmegaConf.to_object(compose_config([f"ppo={name}"]).ppo)
 
 
 def _bench_spec(

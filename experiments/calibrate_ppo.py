@@ -37,7 +37,6 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
-from skill_builder.config import CONF_DIR  # noqa: E402
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.learn.jobs import Settings, run_jobs, run_scratch  # noqa: E402
 from skill_builder.learn.progress import DEFAULT_RATE, Progress  # noqa: E402
@@ -64,15 +63,11 @@ class Rung:
 
 def settings_for(preset: str, task_set: str, out: Path) -> Settings:
     """The job settings of one preset: the composed config with the calibration budget."""
-    from hydra import compose, initialize_config_dir
-
-    from skill_builder.config import register
+    from skill_builder.config import compose_config
     from skill_builder.validate import validate
 
-    register()
     overrides = [f"ppo={preset}", "budget=calibrate", f"task_set={task_set}", f"store={out / preset}"]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*overrides, "logger=disabled", "mode=train"])
+    cfg = compose_config([*overrides, "logger=disabled", "mode=train"])
     validate(cfg)
     return replace(Settings.from_cfg(cfg), diagnostics=True)
 

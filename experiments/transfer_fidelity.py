@@ -30,8 +30,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from skill_builder.config import CONF_DIR
-
 ROOT = Path(__file__).resolve().parents[1]
 CLONES = ("copy", "preserve", "retarget")
 UPDATES = ("continue", "freeze", "restart")
@@ -39,23 +37,11 @@ UPDATES = ("continue", "freeze", "restart")
 
 def settings_for(store: Path, tasks: list[str], budget: str, overrides: list[str]) -> Any:
     """The Settings of a composed config (as the CLI would build it)."""
-    from hydra import compose, initialize_config_dir
-
-    from skill_builder.config import register
+    from skill_builder.config import compose_config
     from skill_builder.learn.jobs import Settings
 
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(
-            config_name="config",
-            overrides=[
-                f"store={store}",
-                f"budget={budget}",
-                f"task_set.tasks=[{','.join(tasks)}]",
-                "logger=disabled",
-                *overrides,
-            ],
-        )
+    tasks_override = f"task_set.tasks=[{','.join(tasks)}]"
+    cfg = compose_config([f"store={store}", f"budget={budget}", tasks_override, "logger=disabled", *overrides])
     return Settings.from_cfg(cfg)
 
 

@@ -33,15 +33,10 @@ if str(ROOT) not in sys.path:
 
 
 def _settings(store: Path, experiment: str) -> Any:
-    from hydra import compose, initialize_config_dir
-
-    from skill_builder.config import CONF_DIR, register
+    from skill_builder.config import compose_config
     from skill_builder.learn.jobs import Settings
 
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[f"experiment={experiment}", f"store={store}", "logger=disabled"])
-    return Settings.from_cfg(cfg)
+    return Settings.from_cfg(compose_config([f"experiment={experiment}", f"store={store}", "logger=disabled"]))
 
 
 def edge_ends(settings: Any, base: str, target: str, seed: int) -> dict[str, float]:

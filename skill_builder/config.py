@@ -237,6 +237,15 @@ def register() -> None:
     cs.store(name="config_schema", node=Config)
 
 
+def compose_config(overrides: list[str] | tuple[str, ...] = ()) -> Any:
+    """The config `python -m skill_builder OVERRIDES` composes, outside the app (for scripts)."""
+    from hydra import compose, initialize_config_dir
+
+    register()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
 def to_container(cfg: Any) -> dict[str, Any]:
     """The resolved config as plain Python containers (for JSON, wandb and subprocesses)."""
     return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)  # type: ignore[return-value]

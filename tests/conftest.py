@@ -203,15 +203,10 @@ def tiny_scratch_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def tiny_settings(store: Path, *overrides: str):
     """The package's Settings of the TINY preset on the pair task set in `store` (plus
     `overrides`), composed as the command line would: for calling the job functions in-process."""
-    from hydra import compose, initialize_config_dir
-
-    from skill_builder.config import CONF_DIR, register
+    from skill_builder.config import compose_config
     from skill_builder.learn.jobs import Settings
 
-    register()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*TINY, "task_set=pair", f"store={store}", *overrides])
-    return Settings.from_cfg(cfg)
+    return Settings.from_cfg(compose_config([*TINY, "task_set=pair", f"store={store}", *overrides]))
 
 
 def copy_store(source: Path, dest: Path, tasks: tuple[str, ...] | None = None) -> Path:
