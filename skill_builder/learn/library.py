@@ -305,8 +305,6 @@ def _choose(task: str, entries: list[tuple[Path, dict[str, Any]]], selection: _S
 def install(skill: LibrarySkill, library: SkillLibrary, source: str) -> Skill:
     """Copy a library skill into a run's own `library` (same id and files), its meta.json
     gaining `source` (the library, folder, id and key it came from); an existing copy is kept."""
-    if (library.root / skill.id).exists():
-        return library.get(skill.id)
     meta = read_json(skill.path / "meta.json")
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "schema_version")}
     if meta.get("source"):
