@@ -18,7 +18,7 @@ from skill_builder.learn.progress import Progress, measured_rate
 from skill_builder.rl.rejection import Reference, ScratchSeeds
 from skill_builder.rl.training import RunSpec, config_hash, train_run
 from skill_builder.store.layout import has_record, move_aside, random_policy_path, run_dir, scratch_dirs
-from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record
+from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record, short_of
 from skill_builder.store.skills import SkillLibrary
 
 log = logging.getLogger(__name__)
@@ -297,7 +297,7 @@ def ensure_matrix(
     if transfers:
         stages.append([(b, t, s) for s in seeds for b in settings.tasks for t in settings.tasks])
     for i, stage in enumerate(stages):
-        todo = [job for job in stage if settings.force or _unfinished(settings, *job)]
+        todo = [job for job in stage if settings.force or short_of(run_dir(settings.store, *job), settings.pause_at)]
         if i > 0 and not settings.transfer.allow_failed_base:
             failed = {(b, s) for b, _, s in todo if not scratch_reached(settings, b, s)}
             for b, s in sorted(failed):
@@ -309,12 +309,6 @@ def ensure_matrix(
     records = planning_records(settings.store)
     costs, _ = cost_matrix(records, settings.tasks)
     return costs
-
-
-def _unfinished(settings: Settings, base: str, task: str, seed: int) -> bool:
-    """No record of the run yet, or only a paused one (it goes on from its checkpoint)."""
-    folder = run_dir(settings.store, base, task, seed)
-    return not has_record(folder) or goes_on(read_record(folder), settings.pause_at)
 
 
 def stage_progress(settings: Settings, todo: int, reused: int, transfers: bool, jobs: int) -> Progress:

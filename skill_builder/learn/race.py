@@ -39,10 +39,10 @@ from skill_builder.store.layout import has_record, run_dir, scratch_dirs
 from skill_builder.store.records import (
     OUTRUN,
     RunRecord,
-    goes_on,
     planning_records,
     read_curve,
     read_record,
+    short_of,
     write_record,
 )
 
@@ -214,17 +214,11 @@ def _advance(
     settings: Settings, arms: list[tuple[str, str, int, int | None]], call: Call, tracking: Any, jobs: int
 ) -> None:
     """Run every (base, target, seed) to its `pause_at` (None: to its end), `jobs` at a time."""
-    todo = [a for a in arms if _short_of(settings, *a)]
+    todo = [(b, t, s, p) for b, t, s, p in arms if short_of(run_dir(settings.store, b, t, s), p)]
     if not todo:
         return
     progress = stage_progress(settings, len(todo), len(arms) - len(todo), transfers=True, jobs=jobs)
     run_jobs([call(replace(settings, pause_at=p), b, t, s, tracking) for b, t, s, p in todo], jobs, progress)
-
-
-def _short_of(settings: Settings, base: str, target: str, seed: int, pause_at: int | None) -> bool:
-    """The run has no record yet, or is stopped (paused, outrun) short of `pause_at`."""
-    folder = run_dir(settings.store, base, target, seed)
-    return not has_record(folder) or goes_on(read_record(folder), pause_at)
 
 
 def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:

@@ -22,7 +22,7 @@ import pandas as pd
 
 from skill_builder.errors import UserError
 from skill_builder.store.files import read_json, write_atomic, write_json
-from skill_builder.store.layout import RECORD, run_dirs
+from skill_builder.store.layout import RECORD, has_record, run_dirs
 
 log = logging.getLogger(__name__)
 
@@ -129,6 +129,26 @@ def planning_records(store: Path) -> list[RunRecord]:
         more = f" and {len(problems) - 1} more" if len(problems) > 1 else ""
         raise UserError(f"unreadable run record {path}{more} ({why}); fix or move it aside, then run again")
     return records
+
+
+FINISHED, PAUSED, MISSING = "finished", "paused", "missing"
+STATUSES = (FINISHED, PAUSED, OUTRUN, MISSING)
+
+
+def status(folder: Path) -> str:
+    """Where a run folder stands: `finished` (its record says success, rejected, capped or
+    budget), `paused` (stopped at `pause_at`, resumable), `outrun` (stopped by the race,
+    resumable) or `missing` (no record yet). An unreadable record is a UserError naming it."""
+    if not has_record(folder):
+        return MISSING
+    outcome = read_record(folder).outcome
+    return outcome if outcome in (PAUSED, OUTRUN) else FINISHED
+
+
+def short_of(folder: Path, pause_at: int | None) -> bool:
+    """Whether the run must (still) be trained to reach `pause_at` (None: its whole budget): no
+    record yet, or paused or outrun short of it."""
+    return not has_record(folder) or goes_on(read_record(folder), pause_at)
 
 
 def goes_on(record: RunRecord, pause_at: int | None) -> bool:
