@@ -291,20 +291,18 @@ def test_pairs_csv_round_trip(tmp_path) -> None:
 
 def test_a_plan_on_records_from_two_cpu_types_says_so(caplog) -> None:
     """Runs replay bit for bit only on the CPU type they were made on: a plan that mixes two says so."""
-    from omegaconf import OmegaConf
+    from types import SimpleNamespace
 
-    from skill_builder.app import planning_weights
+    from skill_builder.learn.planning import record_weights
 
-    cfg = OmegaConf.create(
-        {"curriculum": {"cost_model": "expected"}, "budget": {"threshold": 0.9, "max_steps": 10_000}}
-    )
+    settings = SimpleNamespace(budget=SimpleNamespace(threshold=0.9, max_steps=10_000))
     xeon, epyc = ({"cpu_model": name} for name in ("Intel(R) Xeon(R) Processor", "AMD EPYC"))
     records = [rec(SCRATCH, R, 0, "success", 4000, 4000), rec(SCRATCH, P, 0, "success", 6000, 6000)]
     records[0].machine = xeon
     with caplog.at_level("WARNING"):
-        planning_weights(cfg, records, [R, P])
+        record_weights(records, [R, P], "expected", settings)
     assert "CPU types" not in caplog.text  # one type (and a record from before the field)
     records[1].machine = epyc
     with caplog.at_level("WARNING"):
-        planning_weights(cfg, records, [R, P])
+        record_weights(records, [R, P], "expected", settings)
     assert "made on 2 CPU types (AMD EPYC; Intel(R) Xeon(R) Processor)" in caplog.text

@@ -149,10 +149,10 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
     Edmonds's (the store of the test above, on two MT10 tasks)."""
     from hydra import compose, initialize_config_dir
 
-    from skill_builder.app import _first_tree_and_prediction, planning_weights
     from skill_builder.config import CONF_DIR, register
     from skill_builder.learn.continual import Start
     from skill_builder.learn.jobs import Settings
+    from skill_builder.learn.planning import ContinualPlan, PlanOptions, record_weights
     from skill_builder.store.layout import run_dir
     from skill_builder.store.records import planning_records, write_record
 
@@ -166,13 +166,15 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
     overrides = ["task_set=pair", f"store={store}", "curriculum.planner=simulated", "curriculum.draws=400"]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=overrides)
-    weights = planning_weights(cfg, planning_records(store), [a, b])
+    settings = Settings.from_cfg(cfg)
+    weights = record_weights(planning_records(store), [a, b], "expected", settings)
     assert plan(weights, "optimal", tasks=[a, b]).parent == {a: "scratch", b: a}
-    first, prediction = _first_tree_and_prediction(cfg, Settings.from_cfg(cfg), weights, Start(), seed=0)
+    options = PlanOptions.from_cfg(cfg)
+    first, prediction = ContinualPlan(settings, options, 0, Start(), weights).forecast()
     assert first.parent == {a: "scratch", b: "scratch"}
     assert prediction["draws"] == 400  # the prediction is the chosen tree's simulation
     held = Start(learned={a: "scratch"})  # a run that holds learned tasks: Edmonds plans around them
-    assert _first_tree_and_prediction(cfg, Settings.from_cfg(cfg), weights, held, seed=0) == (None, None)
+    assert ContinualPlan(settings, options, 0, held, weights).forecast() == (None, None)
 
 
 def test_the_blind_random_rule_attempts_edges_no_record_measured() -> None:

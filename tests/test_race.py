@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.plan.costs import edge_costs
+from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import plan
 from skill_builder.plan.race import (
     OUTRUN,
@@ -25,7 +25,7 @@ from skill_builder.plan.race import (
     tree_confidence,
 )
 from skill_builder.store.layout import run_dir
-from skill_builder.store.records import RunRecord, load_records, read_curve, write_record
+from skill_builder.store.records import RunRecord, load_records, planning_records, read_curve, write_record
 
 TASKS = ["a", "b", "c"]
 
@@ -221,6 +221,7 @@ def test_a_finished_race_run_again_trains_nothing(tmp_path) -> None:
     (the winner and a run carried to its end, past the rung they were ranked at) the same
     decisions are taken, and no arm goes on."""
     from skill_builder.config import RaceConfig
+    from skill_builder.learn.dispatch import Dispatcher, RunKey
     from skill_builder.learn.race import Race, _decide, run_races
 
     settings, cfg = SimpleNamespace(store=tmp_path), RaceConfig(vs_scratch=False, first_rung=20_000, margin=0.25)
@@ -237,10 +238,14 @@ def test_a_finished_race_run_again_trains_nothing(tmp_path) -> None:
     _decide(settings, again, 20_000, cfg)
     assert again.alive == fresh.alive == ["a", "b"] and again.stops == fresh.stops
 
-    def no_training(*arm):
-        raise AssertionError(f"a finished race trained {arm}")
+    class NoTraining(Dispatcher):
+        def run(self, wants, *_, **__):
+            wants = list(wants)
+            assert not self.todo(wants), f"a finished race trained {self.todo(wants)}"
+            return []
 
-    run_races(settings, [Race("d", 0, ["a", "b", "c", "e"])], cfg, no_training)
+    settings.force = False
+    run_races(NoTraining(settings), [Race("d", 0, ["a", "b", "c", "e"])], cfg, RunKey)
 
 
 def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> None:
@@ -256,6 +261,7 @@ def test_a_winner_ends_its_race_and_the_others_go_on_to_the_margin(tmp_path) -> 
 
 def test_the_online_race_measures_the_tree_and_a_stopped_run_goes_on_later(tiny_scratch_store, tmp_path) -> None:
     from skill_builder.config import RaceConfig
+    from skill_builder.learn.dispatch import Dispatcher
     from skill_builder.learn.jobs import run_transfer
     from skill_builder.learn.race import ensure_race
 
@@ -263,7 +269,9 @@ def test_the_online_race_measures_the_tree_and_a_stopped_run_goes_on_later(tiny_
 
     store = copy_store(tiny_scratch_store, tmp_path / "store")
     settings = tiny_settings(store)
-    tree = ensure_race(settings, [0], RaceConfig(first_rung=2000))
+    ensure_race(Dispatcher(settings), [0], RaceConfig(first_rung=2000))
+    weights = fill_scratch(edge_costs(planning_records(store), settings.tasks, "expected"), settings.budget.max_steps)
+    tree = plan(weights, "optimal", tasks=settings.tasks)
     records = {r.pair: r for r in load_records(store)[0] if r.base != SCRATCH}
     assert set(records) == {"reach-v3->drawer-close-v3", "drawer-close-v3->reach-v3"}
     stopped = [pair for pair, r in records.items() if r.outcome == OUTRUN]
@@ -287,6 +295,7 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     from dataclasses import replace
 
     from skill_builder.learn.jobs import run_scratch
+    from skill_builder.learn.dispatch import Dispatcher
     from skill_builder.learn.race import Extra, add_seeds, open_runs
     from skill_builder.plan.costs import fill_scratch
     from skill_builder.store.records import planning_records, read_record
@@ -316,7 +325,7 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     edges = [(b, t) for t in pair for b in pair if b != t]
     assert open_runs(settings, edges, [0, 1]) == {e: [1] for e in edges}
     extra = Extra(lambda: planning_records(store), weights, lambda: open_runs(settings, edges, [0, 1]))
-    add_seeds(settings, SeedRule(min_gain=0.0, budget=1), extra, lambda _: [])
+    add_seeds(Dispatcher(settings), SeedRule(min_gain=0.0, budget=1), extra, lambda: [])
     seeded = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
     assert len(seeded) == 1, "the budget of one env step allows one extra run"
     assert seeded[0].outcome not in ("paused", OUTRUN) and "extra seed" in seeded[0].scheduled_by

@@ -579,3 +579,13 @@ def continual_curve(
     ]
     frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
     return frame[columns], boundaries
+
+
+def continual_figures(summary: dict[str, Any], root: Path) -> list[Path]:
+    """A continual run's figures in its folder: the tree it started from, and its learning curve
+    on one step axis (when it trained anything)."""
+    curve, bounds = continual_curve(summary, root)
+    paths = [plot_trees({summary["rule"]: summary["curriculum"]}, root / "curriculum.png")]
+    if not curve.empty:
+        paths.append(plot_curves({summary["rule"]: curve}, root / "curves.png", bounds))
+    return [Path(p) for p in paths]

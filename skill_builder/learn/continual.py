@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -41,7 +41,17 @@ from skill_builder.store.layout import continual_dir, has_record, move_aside, ru
 from skill_builder.store.records import RunRecord, check_settings, read_curve, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
 
+if TYPE_CHECKING:  # planning builds on this module; the plan is only passed in
+    from skill_builder.learn.planning import ContinualPlan
+
 log = logging.getLogger(__name__)
+
+EVALUATION_OFFSET = 10_000  # a skill's re-evaluation draws from seed + this: episodes no run trained on
+
+
+def evaluation_seed(seed: int) -> int:
+    """The seed a continual run of seed `seed` re-evaluates its skills with."""
+    return seed + EVALUATION_OFFSET
 
 
 class OffsetTracker:
@@ -84,8 +94,7 @@ def _attempt(
         reused = _reuse_scratch_run(settings, target, seed, out, library)
         if reused is not None:
             return reused, out
-    # a continual learner stops at the threshold: no stop_at, so no stop-cap either
-    settings = replace(settings, budget=replace(settings.budget, stop_at=None))
+    settings = settings.to_threshold()  # a continual learner stops there: no stop_at, so no stop-cap either
     if base == SCRATCH:
         # a scratch run that ran out of budget still yields the skill later tasks build on
         spec = settings.spec(target, seed, out, library, save_skill="always")
@@ -331,44 +340,22 @@ class _Progress:
         )
 
 
-def run_continual(
-    settings: Settings,
-    costs: pd.DataFrame | None,
-    rule: str,
-    seed: int,
-    plan_seed: int | None = None,
-    evaluation: EvalConfig | None = None,
-    tracker: Any = None,
-    cost_model: str = "expected",
-    start: Start | None = None,
-    costs_info: dict[str, Any] | None = None,
-    first: Curriculum | None = None,
-    prediction: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Learn every task of `settings.tasks` continually; write and return summary.json.
-
-    `prediction`: the predictive distribution of the run's total made before it started
-    (plan.predict), kept in the summary.
-
-    `first`: the tree to start from (curriculum.planner=simulated) instead of the rule's plan on
-    `costs`; the re-plans after a rejection are the rule's.
-    `cost_model` names how `costs` priced the edges (None only for a run `start` says is done);
-    `start` is what the run holds at step 0
-    (`resolve_start`, by default without an initial library); `costs_info` says which runs the
-    costs needed (both kept in the summary)."""
-    root = continual_dir(settings.store, rule, seed)
-    if start is None:
-        start = resolve_start(settings, rule, seed, cost_model=cost_model)
+def run_continual(plan: ContinualPlan, tracker: Any = None) -> dict[str, Any]:
+    """Learn every task of the plan's task set continually, from the plan's start, weights and
+    first tree (learn/planning.py); write and return summary.json. The re-plans after a
+    rejection are the rule's on the weights."""
+    settings, rule, seed, start, root = plan.settings, plan.rule, plan.seed, plan.start, plan.root
+    costs, cost_model, plan_seed = plan.weights, plan.options.cost_model, plan.plan_seed
+    first, prediction, costs_info = plan.first, plan.prediction, plan.measured
     if start.done:
         log.info("continual run %s already finished; force=true to run it again", root)
         return dict(start.previous or {})
     library, progress = _begin_phase(settings, root, rule, start)
-    plan_seed = seed if plan_seed is None else plan_seed
     replan = partial(_replan, costs, rule, plan_seed, settings.tasks, progress)
     initial = first if first is not None and not progress.learned else replan()
     log.info("curriculum (%s):\n%s", rule, initial.render())
     _learn(settings, root, seed, library, progress, initial, replan, tracker)
-    per_task = _per_task(settings, seed, library, progress, start, evaluation or EvalConfig())
+    per_task = _per_task(settings, seed, library, progress, start, plan.options.evaluation)
     phases = _all_phases(settings, start, progress, initial, costs, cost_model, costs_info)
     summary = {
         "kind": "continual",
@@ -504,7 +491,7 @@ def _success_at_end(
         library,
         skill,
         evaluation.episodes,
-        seed + 10_000,
+        evaluation_seed(seed),
         evaluation.deterministic,
         ppo=settings.ppo,
         goal_seed=settings.env.goal_seed,

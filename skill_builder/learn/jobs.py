@@ -1,11 +1,11 @@
-"""Scratch and transfer jobs over a store: find inputs, skip finished work, run, record."""
+"""One run over a store: its settings, its inputs (base skill, scratch reference, cap), reuse of a
+finished record, then the run (scratch, transfer, or transfer from a held skill)."""
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -14,11 +14,10 @@ from omegaconf import OmegaConf
 from skill_builder.config import BudgetConfig, EnvConfig, PPOConfig, TransferConfig, to_container
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
-from skill_builder.learn.progress import Progress, measured_rate
 from skill_builder.rl.rejection import Reference, ScratchSeeds
 from skill_builder.rl.training import RunSpec, config_hash, train_run
 from skill_builder.store.layout import has_record, move_aside, random_policy_path, run_dir, scratch_dirs
-from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record, short_of
+from skill_builder.store.records import RunRecord, check_settings, goes_on, read_curve, read_record
 from skill_builder.store.skills import SkillLibrary
 
 log = logging.getLogger(__name__)
@@ -78,6 +77,16 @@ class Settings:
 
     def hash_for(self, base: str) -> str:
         return config_hash(self.ppo, self.budget, self.env, self.transfer if base != SCRATCH else None)
+
+    def base_seed(self, seed: int) -> int:
+        """The seed of the scratch skill a transfer of seed `seed` clones: `transfer.base_seed`,
+        else the transfer's own."""
+        return self.transfer.base_seed if self.transfer.base_seed is not None else seed
+
+    def to_threshold(self) -> Settings:
+        """These settings with runs that stop at the threshold (no `budget.stop_at`): how the race
+        measures and how a continual learner learns."""
+        return replace(self, budget=replace(self.budget, stop_at=None))
 
 
 def existing_record(settings: Settings, base: str, task: str, seed: int) -> RunRecord | None:
@@ -209,7 +218,7 @@ def base_skill_for(settings: Settings, base: str, seed: int) -> Any:
     """The scratch skill of `base` to clone (seed `transfer.base_seed`, default the run's): the
     skill as it was when it first reached the threshold. A base that never reached it is refused
     unless `transfer.allow_failed_base`."""
-    want = settings.transfer.base_seed if settings.transfer.base_seed is not None else seed
+    want = settings.base_seed(seed)
     directory = run_dir(settings.store, SCRATCH, base, want)
     train = f"python -m skill_builder mode=train task={base} seed={want} store={settings.store}"
     if not has_record(directory):
@@ -280,48 +289,6 @@ def run_transfer(settings: Settings, base: str, target: str, seed: int, tracker:
     return train_run(transfer_spec(settings, base, target, seed, out, skill, settings.library), tracker)
 
 
-def ensure_matrix(
-    settings: Settings,
-    seeds: list[int],
-    transfers: bool = True,
-    tracking: dict[str, Any] | None = None,
-    jobs: int = 1,
-) -> Any:
-    """The cost matrix of the store, first running every missing scratch run (and, with
-    `transfers`, every missing base -> target run) of the task set for `seeds`, `jobs` at a
-    time (separate processes). `tracking` holds Tracker arguments plus `group` and `config`."""
-    from skill_builder.plan.costs import cost_matrix
-    from skill_builder.store.records import planning_records
-
-    stages = [[(SCRATCH, t, s) for s in seeds for t in settings.tasks]]
-    if transfers:
-        stages.append([(b, t, s) for s in seeds for b in settings.tasks for t in settings.tasks])
-    for i, stage in enumerate(stages):
-        todo = [job for job in stage if settings.force or short_of(run_dir(settings.store, *job), settings.pause_at)]
-        if i > 0 and not settings.transfer.allow_failed_base:
-            failed = {(b, s) for b, _, s in todo if not scratch_reached(settings, b, s)}
-            for b, s in sorted(failed):
-                log.warning("base %s seed %d never reached the threshold: its transfers are not run", b, s)
-            todo = [job for job in todo if (job[0], job[2]) not in failed]
-            stage = [job for job in stage if (job[0], job[2]) not in failed]
-        progress = stage_progress(settings, len(todo), len(stage) - len(todo), transfers=i > 0, jobs=jobs)
-        run_jobs([(matrix_job, (settings, *job, tracking)) for job in todo], jobs, progress)
-    records = planning_records(settings.store)
-    costs, _ = cost_matrix(records, settings.tasks)
-    return costs
-
-
-def stage_progress(settings: Settings, todo: int, reused: int, transfers: bool, jobs: int) -> Progress:
-    """The progress of a stage of `todo` scratch or transfer runs of the store, timed at the
-    store's measured rate of finished runs with the same settings."""
-    from skill_builder.store.records import load_records
-
-    records, _ = load_records(settings.store)
-    rate = measured_rate(records, settings.hash_for(settings.tasks[0] if transfers else SCRATCH))
-    stage = "transfer runs" if transfers else "scratch runs"
-    return Progress(stage, todo, reused, settings.budget.max_steps, rate, jobs)
-
-
 def scratch_reached(settings: Settings, task: str, seed: int) -> bool:
     """Whether the store's scratch run of `task` and `seed` reached the threshold (a base to clone)."""
     directory = run_dir(settings.store, SCRATCH, task, seed)
@@ -330,62 +297,13 @@ def scratch_reached(settings: Settings, task: str, seed: int) -> bool:
     return threshold_skill(read_record(directory), settings.budget.threshold) is not None
 
 
-def run_jobs(
-    calls: list[tuple[Callable[..., Any], tuple[Any, ...]]], jobs: int = 1, progress: Progress | None = None
-) -> list[Any]:
-    """Run every `fn(*args)` of `calls`, `jobs` at a time in separate processes (one core each;
-    joblib's loky backend), or in this process with `jobs=1`; their results, in the order they
-    finish. `progress` says what the stage will do, then follows each finished run. The one
-    dispatch path of the matrix, the library's missing costs and the experiments."""
-    if progress is not None and calls:
-        progress.begin()
-    if jobs <= 1 or len(calls) <= 1:
-        results = (fn(*args) for fn, args in calls)
-    else:
-        from joblib import Parallel, delayed
-
-        parallel = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-        results = parallel(delayed(_in_worker)(fn, args) for fn, args in calls)
-    out = []
-    for result in results:
-        out.append(result)
-        if progress is not None:
-            progress.update(result)
-    return out
-
-
-def _in_worker(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-    if not logging.getLogger().handlers:  # a fresh worker process: keep the progress lines
-        logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
-    return fn(*args)
-
-
-def matrix_job(settings: Settings, base: str, target: str, seed: int, tracking: dict[str, Any] | None) -> Any:
-    """One scratch or transfer run of the matrix, tracked (the job `run_jobs` dispatches)."""
-    if base == SCRATCH:
-        name, tags, fn = f"train:{target}:s{seed}", ["train", "scratch"], run_scratch
-        args: tuple[Any, ...] = (settings, target, seed)
-    else:
-        name, tags, fn = f"transfer:{base}->{target}:s{seed}", ["transfer"], run_transfer
-        args = (settings, base, target, seed)
-    return run_tracked(fn, args, name, tags, tracking)
-
-
-def run_tracked(fn: Any, args: tuple[Any, ...], name: str, tags: list[str], tracking: dict[str, Any] | None) -> Any:
-    """`fn(*args)` inside one tracker run (`tracking`: Tracker arguments plus `group` and
-    `config`; none: untracked), finished with the exit status whatever happens."""
-    from skill_builder.tracking import Tracker
-
-    tracking = dict(tracking or {})
-    group, config = tracking.pop("group", None), tracking.pop("config", {})
-    tracker = Tracker(**tracking) if tracking else None
-    if tracker is None:
-        return fn(*args)
-    tracker.start(name, group, tags, config)
-    code = 1
-    try:
-        result = fn(*args, tracker)
-        code = 0
-    finally:
-        tracker.finish(code)
-    return result
+def run_library_transfer(settings: Settings, skill: Any, target: str, seed: int, tracker: Any = None) -> RunRecord:
+    """Clone a held skill (learn.library.LibrarySkill) and fine-tune it on `target` (transfer
+    seed `seed`), recorded under the base label `<task>@<key>`, unless already done."""
+    base = skill.label
+    found = existing_record(settings, base, target, seed)
+    if found is not None:
+        return found
+    out = run_dir(settings.store, base, target, seed)
+    spec = transfer_spec(settings, base, target, seed, out, skill.get(), SkillLibrary(skill.path.parent))
+    return train_run(spec, tracker)

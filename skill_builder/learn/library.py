@@ -21,7 +21,7 @@ import functools
 import hashlib
 import json
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,22 +30,25 @@ import pandas as pd
 from skill_builder.config import RaceConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
-from skill_builder.learn.jobs import (
-    Settings,
-    existing_record,
-    run_jobs,
-    run_scratch,
-    run_tracked,
-    run_transfer,
-    scratch_reached,
-    stage_progress,
-    transfer_spec,
+from skill_builder.learn.dispatch import Dispatcher, RunKey, Want, clonable, drop_failed_bases
+from skill_builder.learn.jobs import Settings
+from skill_builder.learn.matrix import ensure_scratch, scratch_keys
+from skill_builder.learn.race import (
+    Extra,
+    Race,
+    add_seeds,
+    log_spent,
+    open_runs,
+    run_races,
+    seed_rule,
+    standing,
+    verify,
 )
-from skill_builder.plan.costs import fill_scratch
+from skill_builder.plan.costs import edge_costs, fill_scratch, with_bases
 from skill_builder.plan.curriculum import plan
 from skill_builder.store.files import read_json
 from skill_builder.store.layout import has_record, run_dir
-from skill_builder.store.records import RunRecord
+from skill_builder.store.records import RunRecord, planning_records, short_of
 from skill_builder.store.skills import Skill, SkillLibrary, checksum_problem
 
 log = logging.getLogger(__name__)
@@ -319,50 +322,34 @@ def own_skill(library: SkillLibrary, task: str, skill_id: str) -> LibrarySkill:
     return LibrarySkill(task, skill.id, skill.path, skill_key(skill.meta, skill.id), skill.meta)
 
 
-def run_library_transfer(
-    settings: Settings, skill: LibrarySkill, target: str, seed: int, tracker: Any = None
-) -> RunRecord:
-    """Clone a library skill and fine-tune it on `target` (transfer seed `seed`), recorded under
-    the base label `<task>@<key>`, unless already done."""
-    from skill_builder.rl.training import train_run
-
-    base = skill.label
-    found = existing_record(settings, base, target, seed)
-    if found is not None:
-        return found
-    out = run_dir(settings.store, base, target, seed)
-    spec = transfer_spec(settings, base, target, seed, out, skill.get(), SkillLibrary(skill.path.parent))
-    return train_run(spec, tracker)
+def missing_keys(
+    settings: Settings, bases: dict[str, LibrarySkill], new: list[str], seeds: list[int]
+) -> tuple[list[RunKey], list[RunKey]]:
+    """The runs a plan of the `new` tasks from the held skills `bases` needs beside the scratch
+    runs: held skill -> new (under its label) and new -> new (no diagonal), the latter from base
+    skills that reached the threshold."""
+    held = [RunKey.held(bases[b], t, s) for s in seeds for b in bases for t in new]
+    store = [RunKey(b, t, s) for s in seeds for b in new for t in new if b != t]
+    return held, drop_failed_bases(settings, store)
 
 
 def ensure_missing_costs(
-    settings: Settings,
+    dispatcher: Dispatcher,
     bases: dict[str, LibrarySkill],
     new: list[str],
     seeds: list[int],
     transfers: bool = True,
-    tracking: dict[str, Any] | None = None,
-    jobs: int = 1,
 ) -> dict[str, Any]:
     """Run the missing runs a continual run from `bases` (M_0's skills that may be bases) needs
-    to plan the `new` tasks, `jobs` at a time: scratch -> new, then library -> new and new -> new
-    (bases that never reached the threshold are left out unless `transfer.allow_failed_base`).
-    Returns how many runs that is against the full matrix of the task set."""
+    to plan the `new` tasks: scratch -> new, then (with `transfers`) `missing_keys`. Returns how
+    many runs that is against the full matrix of the task set."""
+    settings = dispatcher.settings
     n_tasks, n_seeds = len(settings.tasks), len(seeds)
-    scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
+    scratch = scratch_keys(new, seeds)
     scratch_todo = _missing(settings, scratch)
-    _run_all(settings, scratch_todo, tracking, jobs, False, len(scratch) - len(scratch_todo))
-    library_jobs: list[tuple[str, Any, str, int]] = []
-    store_jobs: list[tuple[str, Any, str, int]] = []
-    if transfers:
-        library_jobs = [("library", bases[b], t, s) for s in seeds for b in bases for t in new]
-        store_jobs = [("store", b, t, s) for s in seeds for b in new for t in new if b != t]
-        if not settings.transfer.allow_failed_base:
-            failed = sorted({(b, s) for _, b, _, s in store_jobs if not scratch_reached(settings, b, s)})
-            for b, s in failed:
-                log.warning("base %s seed %d never reached the threshold: its transfers are not run", b, s)
-            store_jobs = [j for j in store_jobs if (j[1], j[3]) not in failed]
-    needed = library_jobs + store_jobs
+    ensure_scratch(dispatcher, new, seeds)
+    held, store = missing_keys(settings, bases, new, seeds) if transfers else ([], [])
+    needed = held + store
     todo = _missing(settings, needed)
     full_transfers = n_tasks * n_tasks * n_seeds if transfers else 0
     store_missing = sum(
@@ -375,46 +362,43 @@ def ensure_missing_costs(
         "scratch_runs": len(scratch),
         "scratch_runs_full": n_tasks * n_seeds,
         "transfer_runs": len(needed),
-        "library_transfer_runs": len(library_jobs),
-        "new_transfer_runs": len(store_jobs),
+        "library_transfer_runs": len(held),
+        "new_transfer_runs": len(store),
         "transfer_runs_full": full_transfers,
         "transfer_runs_saved": full_transfers - len(needed),
         "full_matrix_missing_here": store_missing if transfers else 0,
         "already_recorded": len(needed) - len(todo),
         "ran": len(scratch_todo) + len(todo),
     }
-    _run_all(settings, todo, tracking, jobs, True, len(needed) - len(todo))
+    dispatcher.run(Want(k) for k in needed)
     return info
 
 
 def race_missing_costs(
-    settings: Settings,
+    dispatcher: Dispatcher,
     bases: dict[str, LibrarySkill],
     held: list[str],
     new: list[str],
     seeds: list[int],
     race: RaceConfig,
     cost_model: str = "expected",
-    tracking: dict[str, Any] | None = None,
-    jobs: int = 1,
 ) -> dict[str, Any]:
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    from skill_builder.learn.race import Race, add_seeds, log_spent, run_races, seed_rule, verify
-
-    scratch = [("scratch", SCRATCH, t, s) for s in seeds for t in new]
-    scratch_todo = _missing(settings, scratch)
-    _run_all(settings, scratch_todo, tracking, jobs, False, len(scratch) - len(scratch_todo))
-    settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
+    scratch = scratch_keys(new, seeds)
+    scratch_todo = _missing(dispatcher.settings, scratch)
+    ensure_scratch(dispatcher, new, seeds)
+    dispatcher = dispatcher.using(dispatcher.settings.to_threshold())
+    settings = dispatcher.settings
     lib = _LibraryRace(settings, bases, held, new, seeds, race, cost_model)
     before = len(lib.recorded())
     races = [Race(t, s, lib.arms(t, s)) for s in seeds[: race.first_seeds] for t in new]
-    run_races(settings, races, race, lib.call, tracking, jobs)
-    verify(settings, lib.tree_runs, lib.call, tracking, jobs)
+    run_races(dispatcher, races, race, lib.key)
+    verify(dispatcher, lib.tree_runs, lib.key)
     if race.extra_seeds == "posterior":
-        extra = _library_extra(settings, bases, held, new, seeds, cost_model, lib.call)
-        add_seeds(settings, seed_rule(race), extra, lib.tree_runs, tracking, jobs)
+        extra = _library_extra(settings, bases, held, new, seeds, cost_model, lib.key)
+        add_seeds(dispatcher, seed_rule(race), extra, lib.tree_runs)
     log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
     return lib.counts(len(scratch), len(scratch_todo), before)
 
@@ -422,7 +406,7 @@ def race_missing_costs(
 @dataclass
 class _LibraryRace:
     """The race into the new tasks among the held skills (by label) and the other new tasks:
-    its arms, its jobs, the runs it has recorded and the tree's runs it must see to their end."""
+    its arms, its runs, the runs it has recorded and the tree's runs it must see to their end."""
 
     settings: Settings
     bases: dict[str, LibrarySkill]
@@ -436,14 +420,13 @@ class _LibraryRace:
     def by_label(self) -> dict[str, LibrarySkill]:
         return {skill.label: skill for skill in self.bases.values()}
 
-    def call(self, s: Settings, base: str, target: str, seed: int, tr: Any) -> tuple[Any, tuple[Any, ...]]:
+    def key(self, base: str, target: str, seed: int) -> RunKey:
+        """The run of an arm: from a held skill (by its label) or from the store's scratch skill."""
         if base in self.by_label:
-            return _job, (s, "library", self.by_label[base], target, seed, tr)
-        return _job, (s, "store", base, target, seed, tr)
+            return RunKey.held(self.by_label[base], target, seed)
+        return RunKey(base, target, seed)
 
     def arms(self, target: str, seed: int) -> list[str]:
-        from skill_builder.learn.race import clonable
-
         store = [b for b in self.new if b != target and clonable(self.settings, b, seed)]
         return [skill.label for skill in self.bases.values()] + store
 
@@ -451,9 +434,7 @@ class _LibraryRace:
         candidates = [(b, t, s) for s in self.seeds for t in self.new for b in [*self.by_label, *self.new] if b != t]
         return [(b, t, s) for b, t, s in candidates if has_record(run_dir(self.settings.store, b, t, s))]
 
-    def tree_runs(self, _: Settings) -> list[tuple[str, str, int]]:
-        from skill_builder.learn.race import clonable, standing
-
+    def tree_runs(self) -> list[tuple[str, str, int]]:
         settings, bases = self.settings, self.bases
         weights = planning_costs(settings, bases, self.held, self.cost_model)
         tree = plan(weights, "optimal", tasks=settings.tasks, learned={h: SCRATCH for h in self.held})
@@ -484,44 +465,9 @@ class _LibraryRace:
         }
 
 
-def _missing(settings: Settings, jobs: list[tuple[str, Any, str, int]]) -> list[tuple[str, Any, str, int]]:
-    """The `jobs` not recorded yet (all of them with force=true)."""
-
-    def base_name(kind: str, base: Any) -> str:
-        """The base label a job's run is recorded under."""
-        return base.label if kind == "library" else base
-
-    return [
-        j for j in jobs if settings.force or not has_record(run_dir(settings.store, base_name(j[0], j[1]), j[2], j[3]))
-    ]
-
-
-def _run_all(
-    settings: Settings,
-    todo: list[tuple[str, Any, str, int]],
-    tracking: dict[str, Any] | None,
-    jobs: int,
-    transfers: bool,
-    reused: int,
-) -> None:
-    """Run the jobs `todo`, `jobs` at a time, with a progress report of the stage."""
-    progress = stage_progress(settings, len(todo), reused, transfers, jobs)
-    run_jobs([(_job, (settings, *job, tracking)) for job in todo], jobs, progress)
-
-
-def _job(settings: Settings, kind: str, base: Any, target: str, seed: int, tracking: dict[str, Any] | None) -> Any:
-    """Run one scratch, library-transfer or store-transfer job, tracked."""
-    if kind == "scratch":
-        name, tags = f"train:{target}:s{seed}", ["train", "scratch"]
-        args: tuple[Any, ...] = (settings, target, seed)
-        fn: Any = run_scratch
-    elif kind == "library":
-        name, tags, fn = f"transfer:{base.label}->{target}:s{seed}", ["transfer", "library"], run_library_transfer
-        args = (settings, base, target, seed)
-    else:
-        name, tags, fn = f"transfer:{base}->{target}:s{seed}", ["transfer"], run_transfer
-        args = (settings, base, target, seed)
-    return run_tracked(fn, args, name, tags, tracking)
+def _missing(settings: Settings, keys: list[RunKey]) -> list[RunKey]:
+    """The runs of `keys` still to train to their end (all of them with force=true)."""
+    return [k for k in keys if settings.force or short_of(k.folder(settings), None)]
 
 
 def _library_extra(
@@ -531,12 +477,10 @@ def _library_extra(
     new: list[str],
     seeds: list[int],
     model: str,
-    call: Any,
+    key: Any,
 ) -> Any:
     """What the posterior rule needs to add seeds into the new tasks (learn/race.py Extra): the
     records in task names, the held tasks in the root, a held skill's runs under its label."""
-    from skill_builder.learn.race import Extra, clonable, open_runs
-
     labels = {t: skill.label for t, skill in bases.items()}
 
     def label(base: str) -> str:
@@ -550,7 +494,7 @@ def _library_extra(
         records=lambda: library_records(settings, bases, held),
         weights=lambda recs: library_weights(settings, recs, held, model),
         open_runs=lambda: open_runs(settings, pairs, seeds, label, can_clone),
-        call=call,
+        key=key,
         label=label,
         held=tuple(held),
     )
@@ -571,15 +515,10 @@ def planning_costs(
 def library_records(settings: Settings, bases: dict[str, LibrarySkill], learned: list[str]) -> list[RunRecord]:
     """The store's records in task names: a transfer from a held skill reads as one from its task,
     the store's own transfers from a learned task are left out."""
-    from skill_builder.plan.costs import with_bases
-    from skill_builder.store.records import planning_records
-
     return with_bases(planning_records(settings.store), {s.label: t for t, s in bases.items()}, drop=learned)
 
 
 def library_weights(settings: Settings, records: list[RunRecord], learned: list[str], model: str) -> pd.DataFrame:
     """The planner's weights on `records` (task names), every task not learned with a scratch cost."""
-    from skill_builder.plan.costs import edge_costs
-
     weights = edge_costs(records, settings.tasks, model, settings.budget.threshold, float(settings.budget.max_steps))
     return fill_scratch(weights, settings.budget.max_steps, [t for t in settings.tasks if t not in learned])

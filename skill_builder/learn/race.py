@@ -25,24 +25,27 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import pandas as pd
 
 from skill_builder.config import RaceConfig
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.learn.jobs import Settings, ensure_matrix, matrix_job, run_jobs, scratch_reached, stage_progress
+from skill_builder.learn.dispatch import Dispatcher, RunKey, Want, clonable
+from skill_builder.learn.jobs import Settings
+from skill_builder.learn.matrix import ensure_scratch
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.plan.race import SeedRule, Weights, curve_signal, decide_rung, mean_signal, next_measurements
 from skill_builder.store.layout import has_record, run_dir, scratch_dirs
 from skill_builder.store.records import (
+    MISSING,
     OUTRUN,
+    PAUSED,
     RunRecord,
     planning_records,
     read_curve,
     read_record,
-    short_of,
+    status,
     write_record,
 )
 
@@ -59,32 +62,21 @@ class Race:
     stops: dict[str, tuple[int | None, str]] = field(default_factory=dict)  # base -> (steps or None: its end, why)
 
 
-Call = Callable[[Settings, str, str, int, Any], tuple[Callable[..., Any], tuple[Any, ...]]]
-TreeRuns = Callable[[Settings], list[tuple[str, str, int]]]
+Key = Callable[[str, str, int], RunKey]  # (base as recorded, target, seed) -> the run that measures it
+TreeRuns = Callable[[], list[tuple[str, str, int]]]
 
 
-def _store_call(settings: Settings, base: str, target: str, seed: int, tracking: Any) -> tuple[Any, tuple[Any, ...]]:
-    """The job of a transfer from the store's scratch skill of `base`."""
-    return matrix_job, (settings, base, target, seed, tracking)
-
-
-def ensure_race(
-    settings: Settings,
-    seeds: list[int],
-    race: RaceConfig,
-    cost_model: str = "expected",
-    tracking: dict[str, Any] | None = None,
-    jobs: int = 1,
-) -> Curriculum:
-    """Measure the store's matrix by racing (module docstring); the optimal tree it stands on."""
-    ensure_matrix(settings, seeds, transfers=False, tracking=tracking, jobs=jobs)
-    settings = replace(settings, budget=replace(settings.budget, stop_at=None))  # the race measures to the threshold
+def ensure_race(dispatcher: Dispatcher, seeds: list[int], race: RaceConfig, cost_model: str = "expected") -> None:
+    """Measure the store's matrix by racing (module docstring)."""
+    ensure_scratch(dispatcher, dispatcher.settings.tasks, seeds)
+    dispatcher = dispatcher.using(dispatcher.settings.to_threshold())
+    settings = dispatcher.settings
     races = [
         Race(t, s, [b for b in settings.tasks if b != t and clonable(settings, b, s)])
         for s in seeds[: race.first_seeds]
         for t in settings.tasks
     ]
-    run_races(settings, races, race, _store_call, tracking, jobs)
+    run_races(dispatcher, races, race, RunKey)
 
     def weights_of(records: list[RunRecord]) -> pd.DataFrame:
         return fill_scratch(edge_costs(records, settings.tasks, cost_model), settings.budget.max_steps)
@@ -92,17 +84,16 @@ def ensure_race(
     def optimal_tree() -> Curriculum:
         return plan(weights_of(planning_records(settings.store)), "optimal", tasks=settings.tasks)
 
-    def tree_runs(_: Settings) -> list[tuple[str, str, int]]:
+    def tree_runs() -> list[tuple[str, str, int]]:
         edges = [(b, t) for t, b in optimal_tree().parent.items() if b != SCRATCH]
         return standing(settings, [(b, t, s) for b, t in edges for s in seeds if clonable(settings, b, s)], race)
 
-    verify(settings, tree_runs, _store_call, tracking, jobs)
+    verify(dispatcher, tree_runs, RunKey)
     if race.extra_seeds == "posterior":
         pairs = [(b, t) for t in settings.tasks for b in settings.tasks if b != t]
         extra = Extra(lambda: planning_records(settings.store), weights_of, lambda: open_runs(settings, pairs, seeds))
-        add_seeds(settings, seed_rule(race), extra, tree_runs, tracking, jobs)
+        add_seeds(dispatcher, seed_rule(race), extra, tree_runs)
     log_spent(settings, seeds, len(settings.tasks) * (len(settings.tasks) - 1))
-    return optimal_tree()
 
 
 def standing(settings: Settings, runs: list[tuple[str, str, int]], race: RaceConfig) -> list[tuple[str, str, int]]:
@@ -140,24 +131,23 @@ def open_runs(
 @dataclass
 class Extra:
     """What the seed rule needs of one race: the records and the weights it plans on (in task
-    names), the runs it may still measure, how a pick becomes a job (`call`, with `label`: the
+    names), the runs it may still measure, how a pick becomes a run (`key`, with `label`: the
     base's name in the store's runs) and the tasks already held."""
 
     records: Callable[[], list[RunRecord]]
     weights: Weights
     open_runs: Callable[[], dict[tuple[str, str], list[int]]]
-    call: Call = field(default=_store_call)
+    key: Key = field(default=RunKey)
     label: Callable[[str], str] = field(default=lambda base: base)
     held: tuple[str, ...] = ()
 
 
-def add_seeds(
-    settings: Settings, rule: SeedRule, extra: Extra, tree_runs: TreeRuns, tracking: Any = None, jobs: int = 1
-) -> None:
+def add_seeds(dispatcher: Dispatcher, rule: SeedRule, extra: Extra, tree_runs: TreeRuns) -> None:
     """Measure where a run can change the tree (plan/race.py SeedRule): the `jobs` most valuable
     edges at a time, each run to its end, its record saying why, until no run is worth it or the
     budget is spent; the tree's censored runs are carried on after each round."""
-    spent, n = 0, max(jobs, 1)
+    settings = dispatcher.settings
+    spent, n = 0, max(dispatcher.jobs, 1)
     while rule.budget is None or spent < rule.budget:
         picks = next_measurements(
             extra.records(), settings.tasks, extra.weights, rule, extra.open_runs(), n, extra.held
@@ -170,26 +160,25 @@ def add_seeds(
         runs = [(extra.label(b), t, s, why) for b, t, s, why in picks]
         for base, target, seed, why in runs:
             log.info("race: %s->%s seed %d: %s", base, target, seed, why)
-        _advance(settings, [(b, t, s, None) for b, t, s, _ in runs], extra.call, tracking, jobs)
+        _advance(dispatcher, [(b, t, s, None) for b, t, s, _ in runs], extra.key)
         for base, target, seed, why in runs:  # new seeds: open_runs offers no run already recorded
             folder = run_dir(settings.store, base, target, seed)
             record = read_record(folder)
             write_record(folder, replace(record, scheduled_by=why), read_curve(folder))
             spent += record.env_steps
-        verify(settings, tree_runs, extra.call, tracking, jobs)
+        verify(dispatcher, tree_runs, extra.key)
 
 
-def run_races(
-    settings: Settings, races: list[Race], cfg: RaceConfig, call: Call, tracking: Any = None, jobs: int = 1
-) -> None:
-    """Run every race from rung to rung until none has an arm left (`call` makes an arm's job)."""
+def run_races(dispatcher: Dispatcher, races: list[Race], cfg: RaceConfig, key: Key) -> None:
+    """Run every race from rung to rung until none has an arm left (`key`: an arm's run)."""
+    settings = dispatcher.settings
     at = float(cfg.first_rung)
     while any(r.alive for r in races):
-        _advance(settings, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], call, tracking, jobs)
+        _advance(dispatcher, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], key)
         for r in races:
             _decide(settings, r, int(at), cfg)
         stops = [(b, r.target, r.seed, steps) for r in races for b, (steps, _) in r.stops.items()]
-        _advance(settings, stops, call, tracking, jobs)
+        _advance(dispatcher, stops, key)
         for r in races:
             _mark_outrun(settings, r)
         at *= cfg.factor
@@ -210,15 +199,9 @@ def log_spent(settings: Settings, seeds: list[int], pairs: int) -> None:
     )
 
 
-def _advance(
-    settings: Settings, arms: list[tuple[str, str, int, int | None]], call: Call, tracking: Any, jobs: int
-) -> None:
-    """Run every (base, target, seed) to its `pause_at` (None: to its end), `jobs` at a time."""
-    todo = [(b, t, s, p) for b, t, s, p in arms if short_of(run_dir(settings.store, b, t, s), p)]
-    if not todo:
-        return
-    progress = stage_progress(settings, len(todo), len(arms) - len(todo), transfers=True, jobs=jobs)
-    run_jobs([call(replace(settings, pause_at=p), b, t, s, tracking) for b, t, s, p in todo], jobs, progress)
+def _advance(dispatcher: Dispatcher, arms: list[tuple[str, str, int, int | None]], key: Key) -> None:
+    """Run every (base, target, seed) to its `pause_at` (None: to its end)."""
+    dispatcher.run(Want(key(b, t, s), p) for b, t, s, p in arms)
 
 
 def _decide(settings: Settings, race: Race, at: int, cfg: RaceConfig) -> None:
@@ -259,26 +242,19 @@ def _mark_outrun(settings: Settings, race: Race) -> None:
     race.stops.clear()
 
 
-def verify(settings: Settings, tree_runs: TreeRuns, call: Call, tracking: Any = None, jobs: int = 1) -> None:
+def verify(dispatcher: Dispatcher, tree_runs: TreeRuns, key: Key) -> None:
     """Carry on the runs the tree stands on (`tree_runs`: (base as recorded, target, seed) of its
     edges) that are censored or missing, planning again after each round, until none is."""
     while True:
-        todo = [(b, t, s, None) for b, t, s in tree_runs(settings) if _censored(settings, b, t, s)]
+        todo = [(b, t, s, None) for b, t, s in tree_runs() if _censored(dispatcher.settings, b, t, s)]
         if not todo:
             return
         log.info("the race's tree needs %d more run(s) measured to their end: %s", len(todo), todo)
-        _advance(settings, todo, call, tracking, jobs)
-
-
-def clonable(settings: Settings, base: str, seed: int) -> bool:
-    """A base skill the transfers may clone (one that reached the threshold, unless allowed)."""
-    return settings.transfer.allow_failed_base or scratch_reached(settings, base, seed)
+        _advance(dispatcher, todo, key)
 
 
 def _censored(settings: Settings, base: str, target: str, seed: int) -> bool:
     """No record, or one the race stopped before the threshold."""
     folder = run_dir(settings.store, base, target, seed)
-    if not has_record(folder):
-        return True
-    r: RunRecord = read_record(folder)
-    return r.outcome in ("paused", OUTRUN) and r.cost is None
+    state = status(folder)
+    return state == MISSING or (state in (PAUSED, OUTRUN) and read_record(folder).cost is None)

@@ -350,3 +350,28 @@ def read_matrix(path: Path, tasks: list[str] | None = None) -> pd.DataFrame:
                 f"matrix file {path}: non-numeric cost '{cell}' at {base} -> {task}; costs are env steps"
             ) from None
     return validate_matrix(costs, tasks, name=f"matrix file {path}")
+
+
+MATRICES = ("costs", "ratios", "counts", "expected")  # the CSVs of `mode=matrix`, beside pairs.csv
+
+
+def matrices(records: list[RunRecord], tasks: list[str], threshold: float) -> dict[str, pd.DataFrame]:
+    """A store's matrices at `threshold`: C (costs), A (ratios), the counts, the expected costs,
+    the per-pair table (pairs) and the success probabilities (p)."""
+    costs, counts = cost_matrix(records, tasks, threshold)
+    pairs = pair_table(records, tasks, threshold)
+    return {
+        "costs": costs,
+        "ratios": ratio_matrix(costs),
+        "counts": counts,
+        "expected": edge_costs(records, tasks, "expected", threshold),
+        "pairs": pairs,
+        "p": probability_matrix(pairs, tasks),
+    }
+
+
+def write_matrices(frames: dict[str, pd.DataFrame], folder: Path) -> None:
+    """Write `matrices`' frames into `folder`: costs, ratios, counts, expected and pairs CSVs."""
+    for name in MATRICES:
+        write_matrix(frames[name], Path(folder) / f"{name}.csv")
+    write_pairs(frames["pairs"], Path(folder) / "pairs.csv")

@@ -1,0 +1,88 @@
+"""What the app prints: a store's matrices, a predictive distribution, a continual run's result
+and what its measurements needed, as plain text from records and summaries."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+
+def _steps(v: float) -> str:
+    return f"{v:,.0f}"
+
+
+def _ratio(v: float) -> str:
+    return f"{v:.2f}"
+
+
+def matrix_text(frames: dict[str, pd.DataFrame], threshold: float, cap: dict[str, Any] | None = None) -> str:
+    """`mode=matrix`'s tables (plan.costs.matrices) and, with `cap` (plan.costs.cap_savings), what the cap saves."""
+    lines = [
+        f"C[base -> target] (mean env steps to {threshold:g} success over the successes; empty = never reached):",
+        frames["costs"].to_string(float_format=_steps, na_rep="-"),
+        "\nA = C / C[scratch -> target]:",
+        frames["ratios"].to_string(float_format=_ratio, na_rep="-"),
+        "\nsuccess probability p (attempts that reached the threshold; counts.csv: reached/ran):",
+        frames["p"].to_string(float_format=_ratio, na_rep="-"),
+        "\nexpected cost p*C_success + (1-p)*(C_failure + C_scratch) (scratch: censored mean; "
+        "the planner's weights with curriculum.cost_model=expected; empty = never run):",
+        frames["expected"].to_string(float_format=_steps, na_rep="-"),
+    ]
+    if cap is not None:
+        lines.append(
+            f"\ncap at transfer.cap_factor={cap['factor']:g} x the scratch cost: {cap['over_cap']} of "
+            f"{cap['transfers']} transfers ran past it (it saves or would save {cap['saved']:,.0f} of "
+            f"{cap['env_steps']:,.0f} transfer env steps); {cap['already_capped']} were capped when run"
+        )
+    return "\n".join(lines)
+
+
+def spread(p: dict[str, Any]) -> str:
+    """A predictive distribution as one phrase: its mean and its 50% and 90% intervals."""
+    return f"mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, {p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}]"
+
+
+def continual_text(summary: dict[str, Any]) -> str:
+    """A continual run's result: its order, each task's attempts, its phases, its totals, its
+    prediction and what its measurements needed."""
+    t, rule, seed = summary["totals"], summary["rule"], summary["seed"]
+    order = summary["order"]
+    lines = [f"continual ({rule}, seed {seed}) learned {len(order)} tasks: " + " -> ".join(order)]
+    for task, info in summary["per_task"].items():
+        tries = ", ".join(f"{a['base']}:{a['outcome']}@{a['env_steps']:,}" for a in info["attempts"])
+        if info["base"] == "library":
+            tries = f"skill {info['skill']} of {(info.get('source') or {}).get('library', '?')}"
+        lines.append(f"  {task:<26} from {info['base']:<26} {tries}")
+    phases = summary.get("phases", [])
+    for p in phases if len(phases) > 1 or t.get("library_tasks") else []:
+        held = f", {len(p['held'])} held at the start" if p["held"] else ""
+        lines.append(
+            f"  phase {p['phase']}: {len(p['tasks'])} new task(s) ({', '.join(p['tasks']) or 'none'}){held}; "
+            f"{p['env_steps']:,} env steps (predicted {p['predicted']:,.0f}), {p['attempts']} attempt(s)"
+        )
+    lines.append(
+        f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
+        f"{t['scratch']:,.0f}); rejections {t['rejections']}"
+    )
+    if p := summary.get("prediction"):
+        where = "inside" if p["lo90"] <= t["env_steps"] <= p["hi90"] else "outside"
+        draws = f"{p['draws']:.0f} simulated runs"
+        lines.append(f"predictive distribution ({draws}): {spread(p)}; the total is {where} the 90%")
+    if summary.get("costs"):
+        lines.append(measured_text(summary["costs"]))
+    return "\n".join(lines)
+
+
+def measured_text(info: dict[str, Any]) -> str:
+    """What a run's weights needed (an initial library's missing costs), against the full matrix."""
+    if "transfer_runs" not in info:
+        return f"costs from {info.get('matrix')}"
+    head = "raced, only what the plan needs" if info.get("schedule") == "race" else "only the missing costs"
+    return (
+        f"{head}: {info['transfer_runs']} transfer runs ({info['library_transfer_runs']} from the "
+        f"{len(info['library_bases'])} held skill(s), {info['new_transfer_runs']} among the new tasks) and "
+        f"{info['scratch_runs']} scratch runs, against {info['transfer_runs_full']} and {info['scratch_runs_full']} "
+        f"for the full matrix: {info['transfer_runs_saved']} transfer runs saved "
+        f"({info['already_recorded']} of the needed ones were recorded already)"
+    )
