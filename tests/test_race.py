@@ -294,8 +294,8 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     to its end, and its record says why; the step budget stops the rule after it."""
     from dataclasses import replace
 
-    from skill_builder.learn.jobs import run_scratch
     from skill_builder.learn.dispatch import Dispatcher
+    from skill_builder.learn.jobs import run_scratch
     from skill_builder.learn.race import Extra, add_seeds, open_runs
     from skill_builder.plan.costs import fill_scratch
     from skill_builder.store.records import planning_records, read_record
