@@ -37,6 +37,10 @@ def one_line(ex: BaseException) -> str:
         name = key.group(1) if key else struct
         full = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("full_key")), name)
         return f"unknown config key '{full}'; see `python -m skill_builder --cfg job` for the keys"
+    choice = next((m for ln in lines if (m := re.match(r"Invalid value '(.*)', expected one of \[(.*)\]", ln))), None)
+    if choice:  # a value outside an enum of the schema (config.Mode, config.Rule, ...)
+        full = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("full_key")), "value")
+        return f"unknown {full} '{choice.group(1)}'; allowed: {choice.group(2)}"
     skip = ("object_type", "reference_type", "full_key", "To append")
     keep = [ln for ln in lines if not ln.startswith(skip)]
     merging = re.match(r"Error merging override (\S+)$", keep[0]) if keep else None

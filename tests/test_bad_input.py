@@ -52,7 +52,11 @@ CASES = [
         ["mode=plan", "curriculum=random", "curriculum.planner=simulated"],
         "curriculum.planner=simulated needs curriculum.rule=optimal",
     ),
-    ("unknown-curriculum-rule", [*PLAN, "curriculum.rule=best"], "unknown curriculum rule 'best'"),
+    (
+        "unknown-curriculum-rule",
+        [*PLAN, "curriculum.rule=best"],
+        "unknown curriculum.rule 'best'; allowed: optimal, pessimal",
+    ),
     ("unknown-mode", ["mode=fly"], "unknown mode 'fly'"),
     ("unknown-budget-preset", ["mode=train", "task=reach-v3", "budget=huge"], "unknown budget 'huge'"),
     (
@@ -251,3 +255,43 @@ def test_subproc_envs_inside_a_joblib_job_is_a_clear_error(tmp_path) -> None:
     assert result.returncode != 0
     assert "ppo.vec_env=subproc does not work inside a joblib job" in result.stderr
     assert not (tmp_path / "store" / "runs").exists()
+
+
+# Refused before Hydra makes the run's folder (at composition, or by the check before the run
+# starts): no output folder, no store. The plan reads a matrix that does not exist, so a case
+# that got through would fail at once, leaving a run folder behind.
+NOTHING_WRITTEN = [
+    (
+        "unknown-experiment",
+        ["experiment=study_v9"],
+        "unknown experiment 'study_v9'; allowed: paper_mt10, pipeline_tiny, study_small, study_v2",
+    ),
+    ("unknown-sweep", ["sweep=every"], "unknown sweep 'every'; allowed: bases, pairs, scratch, targets"),
+    ("duplicate-matrix-seeds", ["matrix_seeds=[0,1,0]"], "matrix_seeds=[0, 1, 0] has duplicates: 0"),
+    (
+        "rollout-past-the-budget",
+        ["ppo=mt10", "budget=tiny"],
+        "the rollout ppo.n_envs*ppo.n_steps=4*2500=10000 env steps exceeds budget.max_steps=5000",
+    ),
+    ("unknown-rule-value", ["curriculum.rule=best"], "unknown curriculum.rule 'best'; allowed: optimal, pessimal"),
+    ("unknown-mode-name", ["mode.name=fly"], "unknown mode.name 'fly'; allowed: train, transfer, matrix"),
+    ("value-out-of-range", ["ppo.gamma=0"], "ppo.gamma=0.0 is outside (0, 1]"),
+]
+
+
+def _nothing_written_args(tmp_path: Path, args: list[str]) -> list[str]:
+    where = [f"store={tmp_path / 'store'}", f"outputs={tmp_path / 'out'}", "matrix=/nonexistent/costs.csv"]
+    return ["mode=plan", "task_set=pair", "logger=disabled", *where, *args]
+
+
+@pytest.mark.parametrize(("args", "names"), [c[1:] for c in NOTHING_WRITTEN], ids=[c[0] for c in NOTHING_WRITTEN])
+def test_a_bad_value_writes_nothing(tmp_path, args, names) -> None:
+    result = cli_in_process(*_nothing_written_args(tmp_path, args))
+    assert_one_line_error(result, names)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_rollout_past_the_budget_writes_nothing_through_the_real_entry_point(tmp_path) -> None:
+    ((args, names),) = [c[1:] for c in NOTHING_WRITTEN if c[0] == "rollout-past-the-budget"]
+    assert_one_line_error(cli(*_nothing_written_args(tmp_path, args), timeout=120), names)
+    assert list(tmp_path.iterdir()) == []

@@ -12,10 +12,11 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from hydra.errors import ConfigCompositionException
 
 from skill_builder.config import CONF_DIR
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.errors import UserError
+from skill_builder.errors import UserError, one_line
 from skill_builder.plan.costs import cap_records, edge_costs
 from skill_builder.plan.curriculum import RULES, Curriculum, plan, validate_matrix
 from skill_builder.store.records import RunRecord
@@ -542,8 +543,9 @@ def test_config_rules_cost_model_and_batch_size_checks():
         assert cfg.curriculum.rule == rule and cfg.curriculum.cost_model == "expected"
         validate.validate(cfg)
     validate.validate(_compose(["curriculum.cost_model=paper"]))
-    with pytest.raises(UserError, match=re.escape("unknown curriculum.cost_model 'mean'; allowed: expected, paper")):
-        validate.validate(_compose(["curriculum.cost_model=mean"]))
+    with pytest.raises(ConfigCompositionException) as refused:  # by the schema, at composition
+        _compose(["curriculum.cost_model=mean"])
+    assert one_line(refused.value) == "unknown curriculum.cost_model 'mean'; allowed: expected, paper"
     with pytest.raises(
         UserError, match=re.escape("ppo.batch_size=300 does not divide the rollout size n_envs*n_steps=1000")
     ):

@@ -8,8 +8,8 @@ defaults:
   - logger: offline
   - curriculum: optimal
   - _self_
-  - optional sweep: null
-  - optional experiment: null
+  - sweep: null
+  - experiment: null
   - override hydra/help: skill_builder
 
 # parallel processes for the scratch and transfer runs a missing matrix needs (one per core)
@@ -23,3 +23,7 @@ hydra:
   sweep:
     dir: ${outputs}/multirun/${mode.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
+  # a single run's config is validated before Hydra creates its output folder
+  callbacks:
+    validate:
+      _target_: skill_builder.validate.ValidateBeforeWriting

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from skill_builder.config import COST_MODELS
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.store.files import write_atomic
@@ -36,7 +37,6 @@ from skill_builder.store.records import RunRecord
 
 log = logging.getLogger(__name__)
 
-COST_MODELS = ("expected", "paper")
 FAILURES = ("rejected", "budget", "capped")
 PAIR_COLUMNS = [
     "base",

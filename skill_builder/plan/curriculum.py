@@ -24,11 +24,9 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 
+from skill_builder.config import RULES  # the rules: config.Rule's values (the report and the figures use them)
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
-
-# The one list of rules (config validation, the report and the figures import it from here).
-RULES = ("optimal", "pessimal", "random", "random_informed", "scratch")
 
 _Usable = Callable[[str, str], bool]  # (base, target) -> may this edge be chosen?
 
