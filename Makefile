@@ -26,7 +26,7 @@ study:
 	bash dev.sh study
 
 report: install
-	.venv/bin/python experiments/reports.py
+	.venv/bin/python tools/reports.py
 
 clean:
 	rm -rf outputs .pytest_cache .ruff_cache

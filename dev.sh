@@ -28,7 +28,7 @@ case "$cmd" in
   # the default suite on TEST_WORKERS parallel workers (pytest-xdist; 2 = this machine's cores)
   test) ensure; exec "$PY" -m pytest -q -n "${TEST_WORKERS:-2}" --dist worksteal "$@" ;;
   lint) ensure; "$VENV/bin/ruff" check . && "$VENV/bin/ruff" format --check . ;;
-  bench) ensure; exec "$PY" experiments/bench.py "$@" ;;
+  bench) ensure; exec "$PY" tools/bench.py "$@" ;;
   study) ensure; exec bash experiments/study_v2.sh "$@" ;;
   *) echo "unknown command '$cmd'; allowed: install, demo, test, lint, bench, study" >&2; exit 2 ;;
 esac

@@ -1,4 +1,4 @@
-"""The PPO calibration's budget ladder (experiments/calibrate_ppo.py), decided from records alone."""
+"""The PPO calibration's budget ladder (tools/calibrate_ppo.py), decided from records alone."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from skill_builder.store.records import RunRecord, read_curve, write_record
 
 from .conftest import ROOT
 
-sys.path.insert(0, str(ROOT / "experiments"))  # calibrate_ppo imports its neighbour doc_tables
-_spec = importlib.util.spec_from_file_location("calibrate_ppo", ROOT / "experiments" / "calibrate_ppo.py")
+sys.path.insert(0, str(ROOT / "tools"))  # calibrate_ppo imports its neighbour doc_tables
+_spec = importlib.util.spec_from_file_location("calibrate_ppo", ROOT / "tools" / "calibrate_ppo.py")
 calibrate = importlib.util.module_from_spec(_spec)
 sys.modules["calibrate_ppo"] = calibrate  # its dataclasses look their module up
 _spec.loader.exec_module(calibrate)
@@ -90,7 +90,7 @@ def test_the_cost_estimate_stands_on_the_measured_scratch_costs() -> None:
     spent (an unreached seed at the whole budget), on a fresh clone (no bench JSON)."""
     import subprocess
 
-    script = str(ROOT / "experiments" / "estimate_cost.py")
+    script = str(ROOT / "tools" / "estimate_cost.py")
     args = [sys.executable, script, "--scratch-from", str(ROOT / "results/calibration/rollout10k")]
     out = subprocess.run([*args, "--bench", "/nonexistent.json"], capture_output=True, text=True, check=True).stdout
     from skill_builder.store.records import load_records

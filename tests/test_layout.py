@@ -8,7 +8,7 @@ from .conftest import ROOT
 
 
 def test_no_import_cycle_and_no_upward_import(capsys) -> None:
-    spec = importlib.util.spec_from_file_location("module_graph", ROOT / "experiments" / "module_graph.py")
+    spec = importlib.util.spec_from_file_location("module_graph", ROOT / "tools" / "module_graph.py")
     graph = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(graph)
     assert graph.main([]) == 0, capsys.readouterr().out

@@ -8,7 +8,7 @@ import pytest
 
 from .conftest import ROOT, cli_in_process
 
-_spec = importlib.util.spec_from_file_location("reports", ROOT / "experiments" / "reports.py")
+_spec = importlib.util.spec_from_file_location("reports", ROOT / "tools" / "reports.py")
 reports = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(reports)
 
@@ -22,4 +22,4 @@ def _build_in_process(store: str, out) -> None:
 @pytest.mark.parametrize("store", list(reports.REPORTS))
 def test_a_committed_report_rebuilds_identically(store: str, monkeypatch) -> None:
     monkeypatch.setattr(reports, "build", _build_in_process)
-    assert reports.differences(store) == [], f"rebuild it: python experiments/reports.py {store}"
+    assert reports.differences(store) == [], f"rebuild it: python tools/reports.py {store}"

@@ -1,4 +1,4 @@
-"""The Slurm path for real: a single-node cluster on this machine (experiments/slurm/local_cluster.sh),
+"""The Slurm path for real: a single-node cluster on this machine (tools/slurm/local_cluster.sh),
 the Hydra submitit launcher submitting a job array to it, and a job requeued mid-run.
 
 Marked `slurm` (not in the default suite): `bash dev.sh test -m slurm`. Skipped with a reason
@@ -24,7 +24,7 @@ from skill_builder.store.records import read_curve, read_record
 from .conftest import ROOT, TINY, cli
 
 pytestmark = pytest.mark.slurm
-CLUSTER = ROOT / "experiments" / "slurm" / "local_cluster.sh"
+CLUSTER = ROOT / "tools" / "slurm" / "local_cluster.sh"
 SLURM = [
     "hydra/launcher=slurm",
     "hydra.launcher.partition=local",
@@ -177,12 +177,12 @@ def test_a_job_past_its_time_limit_is_requeued_and_resumes(slurm_conf, tmp_path)
 
 
 def test_the_pipeline_on_slurm_gives_the_stores_of_the_local_launcher(slurm_conf, tmp_path) -> None:
-    """experiments/slurm/pipeline_check.sh: every stage of experiments/stages.sh (scratch, matrix,
+    """experiments/pipeline_check.sh: every stage of experiments/stages.sh (scratch, matrix,
     costs, continual runs of every rule, report) on the basic launcher and through Slurm arrays,
     then the stores compared run by run and continual run by continual run."""
     env = {**os.environ, "OUT": str(tmp_path), "PY": sys.executable}
     done = subprocess.run(
-        ["bash", str(ROOT / "experiments" / "slurm" / "pipeline_check.sh")],
+        ["bash", str(ROOT / "experiments" / "pipeline_check.sh")],
         capture_output=True,
         text=True,
         timeout=1200,

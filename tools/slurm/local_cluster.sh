@@ -2,9 +2,9 @@
 # A single-node Slurm cluster on this machine (Debian's slurm-wlm 22.05 and munge), for running
 # the project's Slurm path for real: its real cores and memory, every daemon's state, logs and
 # sockets in one folder, nothing in /etc. Idempotent.
-#   bash experiments/slurm/local_cluster.sh up       # start munged, slurmctld, slurmd; prints SLURM_CONF
-#   bash experiments/slurm/local_cluster.sh status
-#   bash experiments/slurm/local_cluster.sh down     # cancel every job and stop the daemons
+#   bash tools/slurm/local_cluster.sh up       # start munged, slurmctld, slurmd; prints SLURM_CONF
+#   bash tools/slurm/local_cluster.sh status
+#   bash tools/slurm/local_cluster.sh down     # cancel every job and stop the daemons
 # Then: export SLURM_CONF=<the printed path>; sbatch / srun / the submitit launcher use it.
 # STATE (default /tmp/skill-builder-slurm) holds it all; INSTALL=1 installs the packages first.
 set -euo pipefail

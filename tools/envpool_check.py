@@ -3,7 +3,7 @@
 EnvPool is not a project dependency; run this in a venv of its own:
 
     python -m venv /tmp/envpool && /tmp/envpool/bin/pip install envpool==1.2.5 metaworld==3.1.1 mujoco==3.3.0
-    /tmp/envpool/bin/python experiments/envpool_check.py [--episodes 10] [--resets 200] [--steps 4000]
+    /tmp/envpool/bin/python tools/envpool_check.py [--episodes 10] [--resets 200] [--steps 4000]
 
 Per task, side by side on one machine: the observation's size and the goal's place in it (EnvPool
 zeroes the goal unless `partially_observable=False`, which is set here); how many distinct goals

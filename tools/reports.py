@@ -1,7 +1,7 @@
 """Rebuild every committed study report from its records, or check that today's code rebuilds it.
 
-    python experiments/reports.py            # rebuild each report in place (results/<study>/report)
-    python experiments/reports.py --check    # rebuild into a temporary folder; exit 1 on a difference
+    python tools/reports.py            # rebuild each report in place (results/<study>/report)
+    python tools/reports.py --check    # rebuild into a temporary folder; exit 1 on a difference
 
 The check compares the text files (CSV and Markdown); figures are drawn but not compared (PNG
 bytes depend on the matplotlib build). Each store's report command is the one its study uses.

@@ -1,6 +1,6 @@
 """How well the predictive distribution (skill_builder/plan/predict.py) covers a store's continual runs.
 
-    python experiments/check_prediction.py [--store results/study_v2] [--runs STORE ...] [--rule optimal]
+    python tools/check_prediction.py [--store results/study_v2] [--runs STORE ...] [--rule optimal]
         [--in-sample 0 1 2] [--draws 2000] [--prior-strength 2]
 
 Simulates the rule's continual runs on the records of `--store` and reports, for three kinds of

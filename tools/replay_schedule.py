@@ -1,7 +1,7 @@
 """Replay the race (skill_builder/plan/race.py) on the committed transfer curves of every store.
 
-    python experiments/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--gain 0 0.02]
-    python experiments/replay_schedule.py --doubt     # how sure each full matrix is of its tree
+    python tools/replay_schedule.py [--margins 0 0.5] [--halving 0 10000 20000] [--gain 0 0.02]
+    python tools/replay_schedule.py --doubt     # how sure each full matrix is of its tree
 
 Per store and setting (seeds raced first; margin; the halving's first rung, 0 = no halving, its
 signal an arm's success rate, then its mean return, at the rung; whether an arm below the

@@ -13,7 +13,7 @@ Curves are only whole where no rule stopped them: runs recorded with `transfer.r
 paper's rule let through in the other stores are survivors of it (reported apart); the runs it
 rejected end there, so on them only "the expected rule also gives up by then" can be told.
 
-    python experiments/replay_rejection.py [--patience 1 2 3] [--out results/rejection_replay.md]
+    python tools/replay_rejection.py [--patience 1 2 3] [--out results/rejection_replay.md]
 """
 
 from __future__ import annotations
@@ -216,7 +216,7 @@ def main() -> None:
     table.to_csv(csv, index=False)
     args.out.write_text(
         "# Rejection rules replayed on the committed transfer curves\n\n"
-        f"`python experiments/replay_rejection.py` ({len(runs)} transfers from {table['store'].nunique()} stores; "
+        f"`python tools/replay_rejection.py` ({len(runs)} transfers from {table['store'].nunique()} stores; "
         f"per transfer in `{csv.name}`)\n\n{text}\n"
     )
 

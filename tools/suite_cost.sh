@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The default suite's cost in default-preset reach trainings to 0.9, measured side by side:
-#   bash experiments/suite_cost.sh [REV ...]        (default: HEAD)
+#   bash tools/suite_cost.sh [REV ...]        (default: HEAD)
 # Each REV is cloned from this repository into $WORK/REV (default WORK=/tmp/suite_cost) and
 # installed (bash dev.sh install). Then, on an otherwise idle machine: one reach training (on the
 # first clone), every clone's `bash dev.sh test` in turn, ROUNDS times (default 2), and one reach

@@ -5,9 +5,9 @@ scratch runs, matrix transfers with their cap, continual runs per task learned) 
 rate, and scales them to the paper's setting: 10 tasks, 12M env steps per run, 3 scratch seeds,
 `--matrix-seeds` base seeds per edge, 4 rules x `--seeds` continual runs. Prints a markdown table.
 
-    python experiments/estimate_cost.py [--store results/study_v2] [--bench outputs/bench/bench.json] [--rate N]
-    python experiments/estimate_cost.py --race-share 0.30   # the matrix measured by the race instead
-    python experiments/estimate_cost.py --scratch-from results/calibration/rollout10k --race-share 0.27
+    python tools/estimate_cost.py [--store results/study_v2] [--bench outputs/bench/bench.json] [--rate N]
+    python tools/estimate_cost.py --race-share 0.30   # the matrix measured by the race instead
+    python tools/estimate_cost.py --scratch-from results/calibration/rollout10k --race-share 0.27
 
 `--scratch-from` takes MT10's own scratch costs from a store of measured scratch runs (the PPO
 calibration's, under `ppo=mt10`) instead of scaling the study's budget shares: the scratch stage
@@ -18,7 +18,7 @@ budget, so this is the estimate to read once those runs exist; the share model i
 envelope.
 
 `--race-share` scales the matrix stage by the share of the full matrix's transfer steps a race
-spends, as `experiments/replay_schedule.py` measures it on the committed stores (docs/race.md).
+spends, as `tools/replay_schedule.py` measures it on the committed stores (docs/race.md).
 
 The rate is the benchmark's mean `train` rate when its JSON exists (`make bench` writes it), else
 `--rate` (default 1,400 env steps/s per one-core job: the low end of the default preset's rate

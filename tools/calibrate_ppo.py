@@ -1,8 +1,8 @@
 """Calibrate PPO presets on every task of a task set by successive halving over a budget ladder.
 
-    python experiments/calibrate_ppo.py                     # run (or resume) the whole protocol
-    python experiments/calibrate_ppo.py --table             # only rebuild the table from the records
-    python experiments/calibrate_ppo.py --commit-files      # the checkpoints a fresh clone needs to resume
+    python tools/calibrate_ppo.py                     # run (or resume) the whole protocol
+    python tools/calibrate_ppo.py --table             # only rebuild the table from the records
+    python tools/calibrate_ppo.py --commit-files      # the checkpoints a fresh clone needs to resume
 
 The protocol (every number a flag):
 

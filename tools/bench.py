@@ -1,8 +1,8 @@
 """Throughput benchmark of skill-builder's training loop against its simulator and plain SB3.
 
-    python experiments/bench.py [--tasks reach-v3 pick-place-v3] [--steps N] [--raw-steps N] [--out PATH] [--quick]
-    python experiments/bench.py --profile TASK [--steps N]     # where the time goes, via pyinstrument
-    python experiments/bench.py --demo [--out PATH]            # the demo's wall time from an empty store
+    python tools/bench.py [--tasks reach-v3 pick-place-v3] [--steps N] [--raw-steps N] [--out PATH] [--quick]
+    python tools/bench.py --profile TASK [--steps N]     # where the time goes, via pyinstrument
+    python tools/bench.py --demo [--out PATH]            # the demo's wall time from an empty store
 
 For every task, one after another and each in a fresh subprocess (no shared caches or threads):
 

@@ -1,6 +1,6 @@
 """Compare what two stores measured: every run's record and learning curve, every continual run.
 
-    python experiments/compare_stores.py STORE_A STORE_B     # exit 1 on a difference
+    python tools/compare_stores.py STORE_A STORE_B     # exit 1 on a difference
 
 Compared, per run folder (`runs/<base>__<task>/seed<k>`): the record's outcome, cost, env steps,
 steps to each threshold and config hash, and the curve (env steps, episodes, success rate, mean

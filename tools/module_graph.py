@@ -1,8 +1,8 @@
 """Print the package's import graph between modules and sub-packages, its cycles and the imports
 that go up the pipeline's layers; exit 1 if there is either.
 
-    python experiments/module_graph.py            # the sub-package graph and any problem
-    python experiments/module_graph.py --modules  # every module-to-module import
+    python tools/module_graph.py            # the sub-package graph and any problem
+    python tools/module_graph.py --modules  # every module-to-module import
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Paste generated tables into the docs between markers, so the docs' numbers are never typed by hand.
 
-    python experiments/doc_tables.py [--report results/study_v2/report/summary.md] [--doc docs/results.md]
+    python tools/doc_tables.py [--report results/study_v2/report/summary.md] [--doc docs/results.md]
 
 The block of docs/results.md between `<!-- study-v2-continual -->` and `<!-- /study-v2-continual -->`
 is replaced by the report's sections "Continual runs", "Where the steps went", "Ablation: no

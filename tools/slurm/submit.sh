@@ -2,7 +2,7 @@
 # Submit a pipeline script as a Slurm job of its own, print its job id and exit: the driver job
 # runs the script, whose launcher submits each stage's array and waits for it, so no login shell
 # has to stay up. The environment goes with it (PARTITION, ACCOUNT, SEEDS, EXP, LAUNCH, ...).
-#   PARTITION=cpu ACCOUNT=myproj bash experiments/slurm/submit.sh experiments/paper_mt10.sh
+#   PARTITION=cpu ACCOUNT=myproj bash tools/slurm/submit.sh experiments/paper_mt10.sh
 # DRIVER_TIME (default 7-00:00:00) is the driver's own time limit; if it ends first, submit again:
 # every stage skips what is recorded and the runs it left queued resume (docs/cluster.md). The
 # driver's log is outputs/slurm/driver-<job>.log, its exit code outputs/slurm/driver-<job>.rc.
