@@ -7,21 +7,25 @@
 #   bash experiments/demo_prediction.sh            (EXTRA="key=value ..." adds overrides)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
+export PY=${PY:-.venv/bin/python}
 STORE=${STORE:-outputs/demo_prediction/store}
 mkdir -p "$STORE/runs" "$STORE/skills"
 if [ -n "${SEED_STORE:-}" ]; then
   for run in "$SEED_STORE"/runs/scratch__*; do
     [ -e "$STORE/runs/$(basename "$run")" ] || cp -r "$run" "$STORE/runs/"
   done
-  for skill in "$SEED_STORE"/skills/*__from-scratch__*; do
-    [ -e "$STORE/skills/$(basename "$skill")" ] || cp -r "$skill" "$STORE/skills/"
+  for skill in "$SEED_STORE"/skills/*__from-scratch__*; do  # a store without skills has none to copy
+    [ ! -e "$skill" ] || [ -e "$STORE/skills/$(basename "$skill")" ] || cp -r "$skill" "$STORE/skills/"
   done
 fi
-# the matrix first (jobs processes), then the five continual runs two at a time
-$PY -m skill_builder -m mode=continual seed=0 "store=$STORE" logger=disabled jobs="${JOBS:-2}" ${EXTRA:-}
-$PY -m skill_builder -m mode=continual seed=1,2,3,4 "store=$STORE" logger=disabled jobs=1 hydra/launcher=local hydra.launcher.n_jobs="${JOBS:-2}" ${EXTRA:-}
-$PY -m skill_builder mode=report "store=$STORE" logger=disabled > /dev/null
+# experiments/stages.sh with the demo's own curriculum (RULES empty): the matrix first (jobs
+# processes, inside the first continual run), then the other four continual runs two at a time
+export RULES=
+EXP="store=$STORE logger=disabled ${EXTRA:-}" SEEDS=0 CONTINUAL_JOBS=${JOBS:-2} LAUNCH= \
+  bash experiments/stages.sh continual
+EXP="store=$STORE logger=disabled ${EXTRA:-}" SEEDS=1,2,3,4 CONTINUAL_JOBS=1 \
+  LAUNCH="hydra/launcher=local hydra.launcher.n_jobs=${JOBS:-2}" bash experiments/stages.sh continual
+EXP="store=$STORE logger=disabled" bash experiments/stages.sh report > /dev/null
 $PY - "$STORE" <<'EOF'
 import json, sys
 from pathlib import Path
