@@ -9,6 +9,10 @@
 # transfer, and may differ run for run on another CPU type.
 set -euo pipefail
 
+finished() {  # FOLDER: its run's record says it finished (store.records.status)
+  $PY -c "import sys; from skill_builder.store.records import status; sys.exit(status(sys.argv[1]) != 'finished')" "$1"
+}
+
 main() {
   cd "$(dirname "$0")/.."
   PY=${PY:-.venv/bin/python}
@@ -22,7 +26,7 @@ main() {
   for pair in peg-insert-side-v3:pick-place-v3 peg-insert-side-v3:push-v3 \
     window-close-v3:window-open-v3 window-close-v3:door-open-v3; do
     base=${pair%%:*} target=${pair##*:}
-    [ -e "$STORE/runs/${base}__${target}/seed2/record.json" ] && continue  # measured already
+    finished "$STORE/runs/${base}__${target}/seed2" && continue  # measured already
     if ! ls "$STORE/skills/${base}__from-scratch__s2__"* >/dev/null 2>&1; then
       $PY -m skill_builder mode=train task="$base" force=true $ARGS
     fi

@@ -683,6 +683,9 @@ def run_profile(task: str, steps: int) -> None:
 
 def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
     """Time the quickstart demo (`python -m skill_builder`) in an empty store; write `demo.json`."""
+    from skill_builder.env.tasks import SCRATCH
+    from skill_builder.store.records import OUTRUN, load_records
+
     load_start = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="sb-bench-demo-") as tmp:
         cmd = [sys.executable, "-m", "skill_builder", f"store={tmp}/store", f"hydra.run.dir={tmp}/hydra", *overrides]
@@ -694,10 +697,10 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
             sys.exit(f"the demo failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
         summaries = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("continual/*/seed*/summary.json")]
         totals = summaries[0]["totals"] if summaries else {}
-        records = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("runs/*/seed*/record.json")]
+        records, _ = load_records(Path(tmp, "store"))
         runs = len(records)
-        transfers = [r for r in records if r["base"] not in ("scratch", r["task"])]
-        outrun = sum(r["outcome"] == "outrun" for r in transfers)
+        transfers = [r for r in records if r.base not in (SCRATCH, r.task)]
+        outrun = sum(r.outcome == OUTRUN for r in transfers)
     report = {
         "schema": 1,
         "machine": machine_info(),
@@ -706,7 +709,7 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         "wall_s": wall,
         "matrix_runs": runs,
         "transfer_runs": len(transfers),
-        "transfer_env_steps": sum(r["env_steps"] for r in transfers),
+        "transfer_env_steps": sum(r.env_steps for r in transfers),
         "transfers_outrun": outrun,
         "continual_env_steps": totals.get("env_steps"),
         "continual_order": summaries[0]["order"] if summaries else None,

@@ -41,7 +41,7 @@ from skill_builder.env.tasks import SCRATCH  # noqa: E402
 from skill_builder.learn.jobs import Settings, run_jobs, run_scratch  # noqa: E402
 from skill_builder.learn.progress import DEFAULT_RATE, Progress  # noqa: E402
 from skill_builder.store.layout import run_dir, run_dirs, scratch_dirs  # noqa: E402
-from skill_builder.store.records import RunRecord, goes_on, read_curve, read_record  # noqa: E402
+from skill_builder.store.records import MISSING, PAUSED, RunRecord, read_curve, read_record, short_of, status  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from doc_tables import paste  # noqa: E402
@@ -147,11 +147,7 @@ def ladder(all_settings: dict[str, Settings], rungs: tuple[int, ...], seeds: int
 
 def _state(settings: Settings, task: str, seed: int, steps: int) -> str:
     """'done' (reached the threshold, or ran to `steps` or the budget), or 'todo'."""
-    folder = run_dir(settings.store, SCRATCH, task, seed)
-    if not (folder / "record.json").exists():
-        return "todo"
-    r = read_record(folder)
-    return "todo" if goes_on(r, steps) else "done"
+    return "todo" if short_of(run_dir(settings.store, SCRATCH, task, seed), steps) else "done"
 
 
 def _done(settings: Settings, rung: Rung) -> bool:
@@ -239,8 +235,7 @@ def commit_files(all_settings: dict[str, Settings]) -> list[Path]:
     out = []
     for settings in all_settings.values():
         for folder in run_dirs(settings.store, SCRATCH, "*", "checkpoint/state.json"):
-            finished = (folder / "record.json").exists() and read_record(folder).outcome != "paused"
-            if not finished:
+            if status(folder) in (PAUSED, MISSING):
                 out += sorted(p for p in (folder / "checkpoint").glob("*") if p.is_file())
     return out
 

@@ -28,6 +28,7 @@ measured by `make bench` on a 2-core VM).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -84,14 +85,15 @@ def ratios(store: Path) -> dict[str, float]:
 
 
 def measured_scratch(store: Path, max_steps: float) -> tuple[float, int]:
-    """(the mean over tasks of a task's mean scratch cost, tasks) of a store of measured scratch
-    runs; a run that never reached the threshold is charged the whole `max_steps`."""
+    """(the mean over tasks of a task's scratch cost, tasks) of a store of measured scratch runs:
+    the scratch cost's one definition (plan.costs.scratch_costs, the censored mean), with a run
+    that never reached the threshold spending the whole `max_steps`, as it would at that budget."""
     records = [r for r in load_records(store)[0] if r.base == SCRATCH]
     if not records:
         raise SystemExit(f"no scratch records in {store}")
-    tasks = sorted({r.task for r in records})
-    per_task = [np.mean([r.cost if r.cost is not None else max_steps for r in records if r.task == t]) for t in tasks]
-    return float(np.mean(per_task)), len(tasks)
+    at_budget = [r if r.cost is not None else dataclasses.replace(r, env_steps=int(max_steps)) for r in records]
+    per_task = scratch_costs(at_budget)
+    return float(per_task.mean()), len(per_task)
 
 
 def cost_rows(args: argparse.Namespace) -> list[tuple[str, int, float]]:

@@ -29,7 +29,7 @@ from skill_builder.config import TransferConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.jobs import scratch_curve, scratch_seeds
 from skill_builder.rl.rejection import ExpectedCostRule, RejectionRule, replay
-from skill_builder.store.layout import continual_dirs, run_dirs
+from skill_builder.store.layout import RECORD, continual_dirs, has_record, run_dirs, scratch_dirs
 from skill_builder.store.records import RunRecord, read_curve, read_record
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,20 +58,28 @@ class Transfer:
 
 def stores() -> list[Path]:
     """Every committed store with transfer records (a folder holding runs/)."""
-    found = {p.parents[3] for p in RESULTS.glob("**/runs/*/seed*/record.json") if "calibration" not in p.parts}
+    found = {p.parents[3] for p in RESULTS.glob(f"**/runs/*/seed*/{RECORD}") if "calibration" not in p.parts}
     return sorted(s for s in found if any(run_dirs(s, "*", "*")))
 
 
 def transfers(store: Path) -> list[Transfer]:
-    """The store's transfer records: matrix runs and continual attempts."""
+    """The store's transfer records: matrix runs and continual attempts; a transfer whose target
+    has no scratch run in the store (nothing to replay it against or to price its fallback) is
+    left out, and counted."""
     folders = [d for d in run_dirs(store) if not d.parent.name.startswith(f"{SCRATCH}__")]
     for run in continual_dirs(store, filename="attempts"):
-        folders += [d for d in sorted((run / "attempts").glob("*")) if (d / "record.json").exists()]
-    out = []
+        folders += [d for d in sorted((run / "attempts").glob("*")) if has_record(d)]
+    out, unreferenced = [], 0
     for d in folders:
         r = read_record(d)
-        if r.base not in (SCRATCH, r.task) and r.outcome != "paused":
-            out.append(Transfer(store, r, read_curve(d)))
+        if r.base in (SCRATCH, r.task) or r.outcome == "paused":
+            continue
+        if not scratch_dirs(store, r.task):
+            unreferenced += 1
+            continue
+        out.append(Transfer(store, r, read_curve(d)))
+    if unreferenced:
+        print(f"{store}: {unreferenced} transfers left out, no scratch run of their target in the store")
     return out
 
 

@@ -29,12 +29,17 @@ seconds() { # command... -> "wall user" seconds of it, its output discarded
   cat "$WORK/time.txt"
 }
 
+succeeded() {  # CLONE FOLDER: the run's record says success (read by the clone's own package)
+  (cd "$1" && .venv/bin/python -c "import sys; from skill_builder.store.records import read_record; \
+sys.exit(read_record(sys.argv[1]).outcome != 'success')" "$2") 2>/dev/null
+}
+
 train() {
   local store="$WORK/reach_store"
   rm -rf "$store"
   read -r wall user < <(cd "${clones[0]}" && seconds .venv/bin/python -m skill_builder mode=train \
     task=reach-v3 logger=disabled "store=$store" "outputs=$WORK/reach_outputs")
-  grep -q '"outcome": "success"' "$store/runs/scratch__reach-v3/seed0/record.json" 2>/dev/null ||
+  succeeded "${clones[0]}" "$store/runs/scratch__reach-v3/seed0" ||
     { echo "the reach training did not reach 0.9: $store" >&2; exit 1; }
   echo "train $wall $user" | tee -a "$LOG"
 }
