@@ -213,7 +213,7 @@ class PPOConfig:
     log_std_max: float | None = None
     # VecNormalize divides by sqrt(var + obs_norm_epsilon): 1e-2 floors every feature's std at 0.1
     # (raw Meta-World observations lie in [-1, 1]), so a feature that never moved early in training
-    # does not jump to the clip the first time it moves (experiments/diagnose_env.py, check 5).
+    # does not jump to the clip the first time it moves (experiments/diagnose_env.py at commit 3f123c3, check 5).
     obs_norm_epsilon: float = checked(1e-8, positive())
 
 
@@ -264,7 +264,7 @@ class TransferConfig:
     # Which rule rejects (rl/rejection.py): paper (below (1 - margin) x the scratch reference,
     # `offset` steps earlier) | expected (the expected remaining steps above the scratch cost);
     # either for `patience` consecutive checks. `expected` is the default: on the committed curves
-    # recorded without rejection it paid fewer env steps (experiments/replay_rejection.py).
+    # recorded without rejection it paid fewer env steps (tools/replay_rejection.py).
     rejection_rule: str = checked("expected", one_of(REJECTION_RULES))
     rejection_margin: float = checked(0.05, within(0, 1, "[)"))
     rejection_patience: int = checked(2, at_least(1))
@@ -296,7 +296,7 @@ class CurriculumConfig:
 
 @dataclass
 class RaceConfig:
-    """How `matrix_schedule=race` measures (learn/race.py; chosen by experiments/replay_schedule.py)."""
+    """How `matrix_schedule=race` measures (learn/race.py; chosen by tools/replay_schedule.py)."""
 
     # the runner-ups go on to (1 + margin) x the winner's steps to the threshold
     margin: float = checked(0.5, at_least(0, " (the winner runs to its own cost)"))

@@ -1,6 +1,6 @@
 """Ablations of the transfer protocol, read from stores of their own under ``<store>/ablations/``.
 
-Each ablation store (``ablations/<setting>/``, as experiments/study_v2.sh writes them) holds
+Each ablation store (``ablations/<setting>/``, as the ablations stage of experiments/stages.sh writes them) holds
 transfers that differ from the main store's only in their transfer settings, on the same pairs
 with the same seed, and sees the main store's scratch runs; ``rejection-false`` holds optimal
 continual runs without the rejection check instead. Everything here is paired against the main

@@ -1,6 +1,6 @@
 """Exact fast paths for Meta-World's observation and SB3's DummyVecEnv: the same numbers, less Python.
 
-Profiling a training run (`python experiments/bench.py --profile reach-v3`) shows two thirds of
+Profiling a training run (`python tools/bench.py --profile reach-v3`) shows two thirds of
 the time in env stepping, and a third of that outside MuJoCo, in Python that recomputes or
 copies what is already at hand:
 
@@ -25,7 +25,7 @@ copies what is already at hand:
   the same values, and the observation buffer is one array, copied with `np.copy`.
 
 `enable()` switches the first four on for every Meta-World env (they are module and class
-attributes; `disable()` restores the originals: `experiments/bench.py` measures plain SB3 on the
+attributes; `disable()` restores the originals: `tools/bench.py` measures plain SB3 on the
 stock code that way). `ShallowInfoDummyVecEnv` is the fifth. `tests/test_fast_env.py` checks that
 observations, rewards, infos and whole training runs are bit-identical with and without them.
 """

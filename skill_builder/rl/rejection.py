@@ -14,7 +14,7 @@ still needed, from there, the rest of their cost. The transfer moves along those
 own pace, measured over the last `offset` steps, so the expected remaining steps are the
 scratch seeds' mean remaining steps scaled by how much slower (or faster) it moved. A cap on
 the transfer is left to the cap (bounding the expected steps by the steps left before it gave
-up more good transfers on the committed curves, experiments/replay_rejection.py). Both rules
+up more good transfers on the committed curves, tools/replay_rejection.py). Both rules
 take `check` calls the same way; plain data only: the SB3 callback is a thin adapter.
 """
 

@@ -1,4 +1,4 @@
-# PPO calibration (experiments/calibrate_ppo.py): up to 3M env steps per scratch run, reached
+# PPO calibration (tools/calibrate_ppo.py): up to 3M env steps per scratch run, reached
 # in rungs (pause_at 300k, 1M, 3M) so that a run stopped at a rung goes on from its checkpoint.
 
 name: calibrate

@@ -1,6 +1,6 @@
 # @package _global_
 # The whole pipeline at a tiny budget, for checking a launcher end to end
-# (experiments/slurm/pipeline_check.sh runs it on the local and the Slurm launcher and diffs the
+# (experiments/pipeline_check.sh runs it on the local and the Slurm launcher and diffs the
 # stores): two tasks, tiny nets, a threshold of 0.5 that tiny runs can reach, one base seed.
 defaults:
   - override /task_set: pair
