@@ -346,7 +346,7 @@ def mode_continual(cfg: DictConfig) -> None:
             first=first,
             prediction=prediction,
         )
-        tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
+        tracker.summary({f"total/{k}": v for k, v in summary.totals.to_dict().items()})
         return summary, _continual_figures(summary, root, tracker)
 
     group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
@@ -410,42 +410,42 @@ def _continual_costs(cfg: DictConfig, settings: Any, start: Any, rule: str) -> t
     return _costs_for(cfg, settings, needs_transfers=rule != "scratch"), None
 
 
-def _print_continual(summary: dict[str, Any], rule: str, seed: int) -> None:
+def _print_continual(summary: Any, rule: str, seed: int) -> None:
     """The run's result: its order, each task's attempts, its phases and its totals."""
-    t = summary["totals"]
-    print(f"continual ({rule}, seed {seed}) learned {len(summary['order'])} tasks: " + " -> ".join(summary["order"]))
-    for task, info in summary["per_task"].items():
-        tries = ", ".join(f"{a['base']}:{a['outcome']}@{a['env_steps']:,}" for a in info["attempts"])
-        if info["base"] == "library":
-            tries = f"skill {info['skill']} of {(info.get('source') or {}).get('library', '?')}"
-        print(f"  {task:<26} from {info['base']:<26} {tries}")
-    phases = summary.get("phases", [])
-    if len(phases) > 1 or t.get("library_tasks"):
+    t = summary.totals
+    print(f"continual ({rule}, seed {seed}) learned {len(summary.order)} tasks: " + " -> ".join(summary.order))
+    for task, info in summary.per_task.items():
+        tries = ", ".join(f"{a.base}:{a.outcome}@{a.env_steps:,}" for a in info.attempts)
+        if info.base == "library":
+            tries = f"skill {info.skill} of {(info.source or {}).get('library', '?')}"
+        print(f"  {task:<26} from {info.base:<26} {tries}")
+    phases = summary.phases
+    if len(phases) > 1 or t.library_tasks:
         for p in phases:
-            held = f", {len(p['held'])} held at the start" if p["held"] else ""
+            held = f", {len(p.held)} held at the start" if p.held else ""
             print(
-                f"  phase {p['phase']}: {len(p['tasks'])} new task(s) ({', '.join(p['tasks']) or 'none'}){held}; "
-                f"{p['env_steps']:,} env steps (predicted {p['predicted']:,.0f}), {p['attempts']} attempt(s)"
+                f"  phase {p.phase}: {len(p.tasks)} new task(s) ({', '.join(p.tasks) or 'none'}){held}; "
+                f"{p.env_steps:,} env steps (predicted {p.predicted:,.0f}), {p.attempts} attempt(s)"
             )
     print(
-        f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
-        f"{t['scratch']:,.0f}); rejections {t['rejections']}"
+        f"total env steps {t.env_steps:,} (predicted {t.predicted:,.0f}, all from scratch "
+        f"{t.scratch:,.0f}); rejections {t.rejections}"
     )
-    p = summary.get("prediction")
+    p = summary.prediction
     if p:
-        where = "inside" if p["lo90"] <= t["env_steps"] <= p["hi90"] else "outside"
+        where = "inside" if p["lo90"] <= t.env_steps <= p["hi90"] else "outside"
         print(f"predictive distribution ({p['draws']:.0f} simulated runs): {_spread(p)}; the total is {where} the 90%")
-    if summary.get("costs"):
-        print(_savings_line(summary["costs"]))
+    if summary.costs:
+        print(_savings_line(summary.costs))
 
 
-def _store_report(cfg: DictConfig, settings: Any, summary: dict[str, Any]) -> None:
+def _store_report(cfg: DictConfig, settings: Any, summary: Any) -> None:
     """Rebuild the store's report after a continual run (on the tasks it measured)."""
     from skill_builder.analysis.report import build_report
     from skill_builder.store.layout import scratch_dirs
 
     tasks = settings.tasks
-    if summary.get("library"):  # the store measures only the tasks learned here: report on those
+    if summary.library:  # the store measures only the tasks learned here: report on those
         tasks = [t for t in tasks if scratch_dirs(settings.store, t)] or tasks
     report = build_report(
         settings.store,
@@ -505,14 +505,14 @@ def _savings_line(info: dict[str, Any]) -> str:
     )
 
 
-def _continual_figures(summary: dict[str, Any], root: Path, tracker: Tracker) -> list[Path]:
+def _continual_figures(summary: Any, root: Path, tracker: Tracker) -> list[Path]:
     from skill_builder.analysis import figures
     from skill_builder.learn.continual import initial_curriculum
 
     curve, bounds = figures.continual_curve(summary, root)
-    paths = [figures.plot_trees({summary["rule"]: initial_curriculum(summary)}, root / "curriculum.png")]
+    paths = [figures.plot_trees({summary.rule: initial_curriculum(summary)}, root / "curriculum.png")]
     if not curve.empty:
-        paths.append(figures.plot_curves({summary["rule"]: curve}, root / "curves.png", bounds))
+        paths.append(figures.plot_curves({summary.rule: curve}, root / "curves.png", bounds))
     for p in paths:
         tracker.image(f"figures/{Path(p).stem}", Path(p))
     return [Path(p) for p in paths]

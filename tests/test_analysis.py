@@ -17,6 +17,7 @@ from skill_builder.analysis import figures, metrics
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.curriculum import plan
 from skill_builder.store.records import RunRecord, write_record
+from skill_builder.store.summary import ContinualSummary, Totals
 
 NAN = math.nan
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -62,15 +63,20 @@ def curve(steps: list[float], success: list[float], returns: list[float] | None 
     )
 
 
-def summary(rule: str, seed: int, total: float, threshold: float = 0.9, **extra: float) -> dict:
-    return {
-        "rule": rule,
-        "seed": seed,
-        "threshold": threshold,
-        "tasks": [R, P],
-        "per_task": {},
-        "totals": {"env_steps": total, "predicted": total, "scratch": 300, **extra},
-    }
+def summary(
+    rule: str, seed: int, total: float, threshold: float = 0.9, per_task: dict | None = None, **totals: float
+) -> ContinualSummary:
+    """A hand-made continual summary, read as an old one would be (absent keys take their defaults)."""
+    return ContinualSummary.from_dict(
+        {
+            "rule": rule,
+            "seed": seed,
+            "threshold": threshold,
+            "tasks": [R, P],
+            "per_task": per_task or {},
+            "totals": {"env_steps": total, "predicted": total, "scratch": 300, **totals},
+        }
+    )
 
 
 # --------------------------------------------------------------------------- metrics: frontiers
@@ -164,12 +170,11 @@ def test_forward_transfer_hand_examples():
 
 
 def test_forgetting_per_task():
-    s = summary("optimal", 0, 100)
-    s["per_task"] = {
+    per_task = {
         P: {"base": R, "success_when_stored": 0.9, "success_at_end": 0.6},
         R: {"base": SCRATCH, "success_when_stored": 0.95, "success_at_end": None},
     }
-    df = metrics.forgetting(s)
+    df = metrics.forgetting(summary("optimal", 0, 100, per_task=per_task))
     assert df.task.tolist() == [R, P]  # the summary's task order
     assert df.forgetting.iloc[1] == pytest.approx(0.3)
     assert np.isnan(df.forgetting.iloc[0])
@@ -294,9 +299,7 @@ def test_continual_curve_and_plot_curves(tmp_path: Path):
     }
     for rel, (base, task, outcome, c) in attempts.items():
         write_record(run / rel, rec(base, task, 0, {"0.9": int(c.env_steps.max())}, outcome), c)
-    s = summary("optimal", 0, 8000)
-    s["tasks"] = [P, R]  # not the learning order: the attempt numbers decide
-    s["per_task"] = {
+    per_task = {
         P: {
             "base": SCRATCH,
             "attempts": [
@@ -326,6 +329,8 @@ def test_continual_curve_and_plot_curves(tmp_path: Path):
             ],
         },
     }
+    s = summary("optimal", 0, 8000, per_task=per_task)
+    s.tasks = [P, R]  # not the learning order: the attempt numbers decide
     frame, bounds = figures.continual_curve(s, run)
     assert [x for x, _ in bounds] == [0.0, 3000.0, 4000.0]
     assert bounds[1][1] == "reach→push (rejected)" and bounds[2][1] == "scratch→push"
@@ -347,12 +352,12 @@ def test_frontier_predicted_censors_unreached_scratch_costs_at_the_budget():
 # --------------------------------------------------------------------------- interval estimates
 
 
-def runs_of(rule: str, totals: list[float], predicted: list[float] | None = None) -> list[dict]:
+def runs_of(rule: str, totals: list[float], predicted: list[float] | None = None) -> list[ContinualSummary]:
     predicted = predicted or totals
-    return [
-        {**summary(rule, k, t), "totals": {"env_steps": t, "predicted": p, "rejections": 0, "wall_time": 1.0}}
-        for k, (t, p) in enumerate(zip(totals, predicted, strict=True))
-    ]
+    runs = [summary(rule, k, t) for k, t in enumerate(totals)]
+    for s, t, p in zip(runs, totals, predicted, strict=True):
+        s.totals = Totals(env_steps=t, predicted=p, rejections=0, wall_time=1.0)
+    return runs
 
 
 def test_summary_table_intervals_over_seeds():
@@ -496,8 +501,8 @@ def test_rule_labels_mark_the_matrix_aware_random_rule():
 
 
 def _store(tmp_path: Path) -> Path:
-    from skill_builder.store.files import write_json
     from skill_builder.store.layout import run_dir
+    from skill_builder.store.summary import write_summary
 
     store = tmp_path / "store"
     c = curve([100, 200, 300], [0.2, 0.6, 0.95])
@@ -507,15 +512,12 @@ def _store(tmp_path: Path) -> Path:
     write_record(replaced, rec(SCRATCH, R, 0, {"0.9": 99_999}), c)
     for rule, totals in (("optimal", [130, 150, 140]), ("scratch", [300, 310, 320]), ("random_informed", [200])):
         for k, total in enumerate(totals):
-            s = summary(rule, k, total)
-            s["per_task"] = {
+            per_task = {
                 R: {"base": SCRATCH, "attempts": [], "success_when_stored": 0.9, "success_at_end": 0.9},
                 P: {"base": R, "attempts": [], "success_when_stored": 0.9, "success_at_end": 0.8},
             }
-            write_json(store / "continual" / rule / f"seed{k}" / "summary.json", s)
-    write_json(
-        store / "continual" / "optimal" / "seed0.replaced-20260101-000000" / "summary.json", summary("optimal", 0, 1)
-    )
+            write_summary(store / "continual" / rule / f"seed{k}", summary(rule, k, total, per_task=per_task))
+    write_summary(store / "continual" / "optimal" / "seed0.replaced-20260101-000000", summary("optimal", 0, 1))
     return store
 
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from skill_builder.store.files import read_json
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import read_record, write_record
+from skill_builder.store.summary import read_summary
 
 from .conftest import TINY, cli_in_process, copy_store, snapshot
 
@@ -48,19 +48,17 @@ def test_rejected_transfer_is_removed_and_replanned(scratch_store, tmp_path) -> 
     )
     result = cli_in_process("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={scratch_store}")
     assert result.returncode == 0, result.stderr
-    summary = read_json(scratch_store / "continual" / "optimal" / "seed0" / "summary.json")
-    assert summary["curriculum"]["parent"] == {"reach-v3": "scratch", "drawer-close-v3": "reach-v3"}
-    attempts = summary["per_task"]["drawer-close-v3"]["attempts"]
-    assert (attempts[0]["base"], attempts[0]["outcome"]) == ("reach-v3", "rejected")
-    assert attempts[1]["base"] == "scratch"  # re-planned without the rejected edge
-    assert summary["replans"][0]["removed"] == ["reach-v3", "drawer-close-v3"]
-    assert summary["replans"][0]["curriculum"]["parent"]["drawer-close-v3"] == "scratch"
-    assert summary["order"] == ["reach-v3", "drawer-close-v3"]
-    t = summary["totals"]
-    assert t["rejections"] == 1 and t["env_steps"] == sum(
-        a["env_steps"] for v in summary["per_task"].values() for a in v["attempts"]
-    )
-    assert t["predicted"] == 1010 and t["scratch"] == 101_000
+    summary = read_summary(scratch_store / "continual" / "optimal" / "seed0")
+    assert summary.curriculum["parent"] == {"reach-v3": "scratch", "drawer-close-v3": "reach-v3"}
+    attempts = summary.per_task["drawer-close-v3"].attempts
+    assert (attempts[0].base, attempts[0].outcome) == ("reach-v3", "rejected")
+    assert attempts[1].base == "scratch"  # re-planned without the rejected edge
+    assert summary.replans[0]["removed"] == ["reach-v3", "drawer-close-v3"]
+    assert summary.replans[0]["curriculum"]["parent"]["drawer-close-v3"] == "scratch"
+    assert summary.order == ["reach-v3", "drawer-close-v3"]
+    t = summary.totals
+    assert t.rejections == 1 and t.env_steps == sum(a.env_steps for v in summary.per_task.values() for a in v.attempts)
+    assert t.predicted == 1010 and t.scratch == 101_000
     # every attempt is kept on disk, and the run's skills are its own
     assert len(list((scratch_store / "continual" / "optimal" / "seed0" / "attempts").iterdir())) == 3
     assert "summary: " in result.stdout and "curves.png" in result.stdout
@@ -101,13 +99,13 @@ def test_a_base_that_never_reached_the_threshold_is_planned_around(tiny_scratch_
     args = ("curriculum=optimal", *PAIR, f"matrix={matrix}", f"store={store}", "transfer.allow_failed_base=false")
     result = cli_in_process(*args)
     assert result.returncode == 0, result.stderr
-    summary = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")
-    assert summary["curriculum"]["parent"]["drawer-close-v3"] == "reach-v3"
-    assert not summary["per_task"]["reach-v3"]["reached_threshold"]  # the tiny budget never reaches it
-    (replan,) = summary["replans"]  # none after drawer-close: no task was left to plan
+    summary = read_summary(store / "continual" / "optimal" / "seed0")
+    assert summary.curriculum["parent"]["drawer-close-v3"] == "reach-v3"
+    assert not summary.per_task["reach-v3"].reached_threshold  # the tiny budget never reaches it
+    (replan,) = summary.replans  # none after drawer-close: no task was left to plan
     assert replan["after_attempt"] == 1 and replan["base_not_reached"] == "reach-v3"
     assert replan["curriculum"]["parent"]["drawer-close-v3"] == "scratch"
-    assert summary["per_task"]["drawer-close-v3"]["attempts"][0]["base"] == "scratch"
+    assert summary.per_task["drawer-close-v3"].attempts[0].base == "scratch"
 
 
 def test_interrupted_continual_run_resumes_from_recorded_attempts(scratch_store, tmp_path) -> None:
@@ -195,8 +193,8 @@ def test_scratch_attempts_reuse_the_identical_store_run(scratch_store, tmp_path)
     attempt = read_record(root / "attempts" / "01_scratch__reach-v3")
     assert attempt.created == stored.created and attempt.env_steps == stored.env_steps
     assert (root / "skills" / stored.skill / "model.zip").exists()  # the run's own library has it
-    summary = read_json(root / "summary.json")
-    assert summary["totals"]["env_steps"] == sum(
+    summary = read_summary(root)
+    assert summary.totals.env_steps == sum(
         read_record(run_dir(scratch_store, "scratch", t, 0)).env_steps for t in ("reach-v3", "drawer-close-v3")
     )
 
@@ -231,7 +229,7 @@ def test_force_restarts_the_continual_run_and_reuses_the_matrix(tmp_path_factory
     assert (root / "summary.json").exists()  # and the continual run itself started afresh
     # its prediction, made before it started: every task from scratch, on the one seed the store
     # holds of each, so the distribution is a point and the run lands on it
-    summary = read_json(root / "summary.json")
-    p = summary["prediction"]
-    assert p["lo90"] == p["mean"] == p["hi90"] == summary["totals"]["env_steps"]
+    summary = read_summary(root)
+    p = summary.prediction
+    assert p["lo90"] == p["mean"] == p["hi90"] == summary.totals.env_steps
     assert "the total is inside the 90%" in result.stdout

@@ -17,6 +17,7 @@ from skill_builder.plan.curriculum import plan
 from skill_builder.store.files import read_json, write_json
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import RunRecord, load_records, read_record
+from skill_builder.store.summary import read_summary
 
 from .conftest import TINY, cli_in_process, copy_store, prime_random_returns, snapshot
 
@@ -71,33 +72,33 @@ def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(so
     )
     assert result.returncode == 0, result.stderr
     root = store / "continual" / "optimal" / "seed0"
-    summary = read_json(root / "summary.json")
+    summary = read_summary(root)
 
     # reach-v3 is held from step 0: no attempt, no scratch run, no store transfer from it
-    reach = summary["per_task"]["reach-v3"]
-    assert (reach["base"], reach["attempts"], reach["env_steps"], reach["skill"]) == ("library", [], 0, skill_id)
-    assert summary["order"][0] == "reach-v3" and summary["totals"]["library_tasks"] == 1
+    reach = summary.per_task["reach-v3"]
+    assert (reach.base, reach.attempts, reach.env_steps, reach.skill) == ("library", [], 0, skill_id)
+    assert summary.order[0] == "reach-v3" and summary.totals.library_tasks == 1
     assert not any(p.name.endswith("__reach-v3") for p in (root / "attempts").iterdir())
     assert not (store / "runs" / "scratch__reach-v3").exists()
     assert not list((store / "runs").glob("reach-v3__*"))
-    key = summary["library"]["skills"]["reach-v3"]["key"]
+    key = summary.library["skills"]["reach-v3"]["key"]
     for target in ("drawer-close-v3", "window-open-v3"):
         record = read_record(run_dir(store, f"reach-v3@{key}", target, 0))
         assert record.base_skill == skill_id
 
     # only the missing costs: 1 x 2 library transfers and 2 among the new tasks, of 9
-    costs = summary["costs"]
+    costs = summary.costs
     assert (costs["library_transfer_runs"], costs["new_transfer_runs"], costs["transfer_runs_full"]) == (2, 2, 9)
     assert costs["transfer_runs_saved"] == 5 and (costs["scratch_runs"], costs["scratch_runs_full"]) == (2, 3)
     assert "5 transfer runs saved" in result.stdout
 
     # the plan is the planner's on that matrix with reach-v3 contracted into the root
-    phase = summary["phases"][0]
-    assert phase["held"] == ["reach-v3"] and sorted(phase["tasks"]) == ["drawer-close-v3", "window-open-v3"]
+    phase = summary.phases[0]
+    assert phase.held == ["reach-v3"] and sorted(phase.tasks) == ["drawer-close-v3", "window-open-v3"]
     expected = planned(store, DEMO, {"reach-v3": key}, {"reach-v3": "scratch"})
-    assert phase["curriculum"]["parent"] == expected["parent"]
-    assert phase["curriculum"]["order"] == expected["order"]
-    assert phase["curriculum"]["predicted_cost"] == pytest.approx(expected["predicted_cost"])
+    assert phase.curriculum["parent"] == expected["parent"]
+    assert phase.curriculum["order"] == expected["order"]
+    assert phase.curriculum["predicted_cost"] == pytest.approx(expected["predicted_cost"])
 
     # the library is untouched; the run copied the skill with its provenance
     assert digests(library) == before
@@ -108,7 +109,7 @@ def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(so
         "id": skill_id,
         "key": key,
     }
-    assert reach["source"] == copy["source"]
+    assert reach.source == copy["source"]
     assert (root / "skills" / skill_id / "model.zip").read_bytes() == (library / skill_id / "model.zip").read_bytes()
 
     # rerunning the finished run changes nothing
@@ -116,7 +117,7 @@ def test_a_run_from_a_library_never_retrains_it_and_plans_with_it_in_the_root(so
     again = cli_in_process("task_set=demo", *RUN, f"library={library}", f"store={store}", f"outputs={tmp_path / 'out'}")
     assert again.returncode == 0, again.stderr
     assert digests(root / "attempts") | digests(store / "runs") == kept
-    assert read_json(root / "summary.json")["totals"] == summary["totals"]
+    assert read_summary(root).totals == summary.totals
 
 
 def test_a_library_run_with_the_race_measures_only_what_the_race_asks_for(source, tmp_path) -> None:
@@ -126,10 +127,10 @@ def test_a_library_run_with_the_race_measures_only_what_the_race_asks_for(source
     result = cli_in_process(*args, "matrix_schedule=race", "race.first_rung=2000")
     assert result.returncode == 0, result.stderr
     assert "raced, only what the plan needs: 1 transfer runs (1 from the 1 held skill(s)" in result.stdout
-    summary = read_json(store / "continual" / "optimal" / "seed0" / "summary.json")
-    key = summary["library"]["skills"]["reach-v3"]["key"]
+    summary = read_summary(store / "continual" / "optimal" / "seed0")
+    key = summary.library["skills"]["reach-v3"]["key"]
     record = read_record(run_dir(store, f"reach-v3@{key}", "drawer-close-v3", 0))
-    parent = summary["curriculum"]["parent"]["drawer-close-v3"]
+    parent = summary.curriculum["parent"]["drawer-close-v3"]
     # the one candidate races the scratch curve: behind it at the first rung, it stops there and
     # the plan learns drawer-close from scratch (the tree stands on no stopped run)
     assert (record.outcome, record.env_steps, parent) == ("outrun", 2000, "scratch")
@@ -160,8 +161,8 @@ def test_a_library_skill_is_the_base_the_plan_gives_it(source, tmp_path) -> None
     )
     assert result.returncode == 0, result.stderr
     root = store / "continual" / "optimal" / "seed0"
-    summary = read_json(root / "summary.json")
-    assert summary["curriculum"]["parent"]["drawer-close-v3"] == "reach-v3"
+    summary = read_summary(root)
+    assert summary.curriculum["parent"]["drawer-close-v3"] == "reach-v3"
     # tiny transfers never succeed, so drawer-close-v3 is then learned from scratch
     attempt, *_ = sorted((root / "attempts").iterdir())
     assert attempt.name == "01_reach-v3__drawer-close-v3"
@@ -223,10 +224,10 @@ def test_a_skipped_library_skill_is_learned_anew(source, tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     assert f"{skill_id} (reach-v3) did not reach the threshold 0.9" in result.stdout + result.stderr
     assert f"skipped: {skill_id}" in result.stdout
-    summary = read_json(store / "continual" / "scratch" / "seed0" / "summary.json")
-    assert summary["library"]["skipped"][0]["id"] == skill_id
-    assert summary["per_task"]["reach-v3"]["base"] == "scratch"
-    assert len(summary["per_task"]["reach-v3"]["attempts"]) == 1
+    summary = read_summary(store / "continual" / "scratch" / "seed0")
+    assert summary.library["skipped"][0]["id"] == skill_id
+    assert summary.per_task["reach-v3"].base == "scratch"
+    assert len(summary.per_task["reach-v3"].attempts) == 1
 
 
 def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_store, tmp_path) -> None:
@@ -239,7 +240,7 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_stor
     assert f"report of the whole store (matrix heatmap, trees, frontier, table): {report}" in first.stdout
     written = report.stat().st_mtime
     root = store / "continual" / "optimal" / "seed0"
-    old = read_json(root / "summary.json")
+    old = read_summary(root)
     kept = {
         name: digests(path)
         for name, path in (("attempts", root / "attempts"), ("skills", root / "skills"), ("runs", store / "runs"))
@@ -249,36 +250,36 @@ def test_extending_a_finished_run_keeps_its_records_and_skills(tiny_scratch_stor
     second = cli_in_process("task_set=demo", *RUN, f"store={store}", f"outputs={out}")
     assert second.returncode == 0, second.stderr
     assert report.stat().st_mtime == written and "report of the whole store" not in second.stdout  # report_after=false
-    summary = read_json(root / "summary.json")
+    summary = read_summary(root)
     # what the first phase learned stays, file for file
     for name, path in (("attempts", root / "attempts"), ("skills", root / "skills"), ("runs", store / "runs")):
         now = digests(path)
         assert {k: now[k] for k in kept[name]} == kept[name], name
     now = digests(store / "skills")
     assert {k: now[k] for k in kept["store skills"]} == kept["store skills"]
-    assert summary["order"][:2] == old["order"]
+    assert summary.order[:2] == old.order
     for task in PAIR:
-        assert summary["per_task"][task] == old["per_task"][task]
+        assert summary.per_task[task] == old.per_task[task]
     # the new task is learned in a second phase, its attempts numbered after the first phase's
-    p1, p2 = summary["phases"]
-    assert p1["tasks"] == old["order"] and p1["curriculum"] == old["curriculum"]
-    assert p1["config"] == old["config"] and p2["config"]["task_set"]["name"] == "demo"
-    assert p2["held"] == old["order"] and p2["tasks"] == ["window-open-v3"]
-    assert p2["curriculum"]["learned"] == old["order"]
-    first_new = sorted((root / "attempts").iterdir())[old["totals"]["attempts"]]
-    assert first_new.name.startswith(f"{old['totals']['attempts'] + 1:02d}_") and "window-open-v3" in first_new.name
-    assert summary["totals"]["env_steps"] == p1["env_steps"] + p2["env_steps"]
-    assert summary["totals"]["attempts"] == p1["attempts"] + p2["attempts"]
+    p1, p2 = summary.phases
+    assert p1.tasks == old.order and p1.curriculum == old.curriculum
+    assert p1.config == old.config and p2.config["task_set"]["name"] == "demo"
+    assert p2.held == old.order and p2.tasks == ["window-open-v3"]
+    assert p2.curriculum["learned"] == old.order
+    first_new = sorted((root / "attempts").iterdir())[old.totals.attempts]
+    assert first_new.name.startswith(f"{old.totals.attempts + 1:02d}_") and "window-open-v3" in first_new.name
+    assert summary.totals.env_steps == p1.env_steps + p2.env_steps
+    assert summary.totals.attempts == p1.attempts + p2.attempts
     assert "phase 2: 1 new task(s) (window-open-v3)" in second.stdout
     # only the missing costs: from each held skill into the new task, nothing among the old
-    assert (p2["costs"]["library_transfer_runs"], p2["costs"]["new_transfer_runs"]) == (2, 0)
-    assert p2["costs"]["transfer_runs_saved"] == 9 - 2
-    held = {t: _key(root, old["per_task"][t]["skill"]) for t in PAIR}
+    assert (p2.costs["library_transfer_runs"], p2.costs["new_transfer_runs"]) == (2, 0)
+    assert p2.costs["transfer_runs_saved"] == 9 - 2
+    held = {t: _key(root, old.per_task[t].skill) for t in PAIR}
     for task, key in held.items():
         assert (run_dir(store, f"{task}@{key}", "window-open-v3", 0) / "record.json").exists()
-    learned = {t: old["per_task"][t]["base"] for t in old["order"]}
+    learned = {t: old.per_task[t].base for t in old.order}
     expected = planned(store, DEMO, held, learned)
-    assert p2["curriculum"]["parent"] == expected["parent"] and p2["curriculum"]["order"] == expected["order"]
+    assert p2.curriculum["parent"] == expected["parent"] and p2.curriculum["order"] == expected["order"]
 
     # rerunning either command changes nothing; a task set without the learned tasks is refused
     done = digests(root)

@@ -155,7 +155,7 @@ def test_steps_breakdown_adds_up_to_each_rules_mean_total(store: Path):
     assert steps.loc["random", "transfer rejected steps"] == 50 and steps.loc["random", "transfer rejected n"] == 1
     columns = [c for c in steps.columns if c.endswith(" steps")]
     for rule, row in steps.iterrows():
-        mean_total = sum(s["totals"]["env_steps"] for s in summaries if s["rule"] == rule) / row["runs"]
+        mean_total = sum(s.totals.env_steps for s in summaries if s.rule == rule) / row["runs"]
         assert row[columns].sum() == row["total"] == pytest.approx(mean_total, abs=1), rule
 
 

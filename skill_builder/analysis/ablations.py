@@ -19,6 +19,7 @@ from skill_builder.analysis import metrics
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import pair_table
 from skill_builder.store.records import RunRecord, load_records
+from skill_builder.store.summary import ContinualSummary
 
 ABLATIONS_DIR = "ablations"
 LABELS = {
@@ -115,7 +116,7 @@ def ablation_table(
     return pd.DataFrame(rows, columns=ABLATION_COLUMNS)
 
 
-def rejection_table(store: Path, summaries: list[dict[str, Any]], threshold: float, reps: int = 2000) -> pd.DataFrame:
+def rejection_table(store: Path, summaries: list[ContinualSummary], threshold: float, reps: int = 2000) -> pd.DataFrame:
     """The optimal continual runs with rejection (the main store's) against those without
     (`ablations/rejection-false`), on the seeds both have: per setting the seeds, the mean total
     env steps with its 95% interval, the standard deviation (ddof 0), the coefficient of variation,
@@ -124,8 +125,8 @@ def rejection_table(store: Path, summaries: list[dict[str, Any]], threshold: flo
     seeds resampled together. Empty without that ablation."""
     from skill_builder.store.layout import load_summaries
 
-    def optimal_by_seed(runs: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
-        return {s["seed"]: s for s in runs if s["rule"] == "optimal" and metrics._same(s["threshold"], threshold)}
+    def optimal_by_seed(runs: list[ContinualSummary]) -> dict[int, ContinualSummary]:
+        return {s.seed: s for s in runs if s.rule == "optimal" and metrics._same(s.threshold, threshold)}
 
     without = optimal_by_seed(load_summaries(Path(store) / ABLATIONS_DIR / "rejection-false"))
     with_ = optimal_by_seed(summaries)
@@ -133,7 +134,7 @@ def rejection_table(store: Path, summaries: list[dict[str, Any]], threshold: flo
     if not seeds:
         return pd.DataFrame()
     totals = {
-        name: np.array([float(runs[k]["totals"]["env_steps"]) for k in seeds])
+        name: np.array([float(runs[k].totals.env_steps) for k in seeds])
         for name, runs in (("default", with_), ("rejection-false", without))
     }
     diff = metrics.paired_interval(
@@ -146,7 +147,7 @@ def rejection_table(store: Path, summaries: list[dict[str, Any]], threshold: flo
     for name, runs in (("default", with_), ("rejection-false", without)):
         x = totals[name]
         lo, hi = metrics.interval(x, "mean", reps)
-        rejections = [int(runs[k]["totals"].get("rejections", 0)) for k in seeds]
+        rejections = [int(runs[k].totals.rejections) for k in seeds]
         row = dict(
             setting=name,
             seeds=len(x),

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from skill_builder.analysis import metrics
+from skill_builder.store.summary import ContinualSummary
 
 REPRODUCED, NOT_REPRODUCED, NOT_TESTABLE = "reproduced", "not reproduced", "not testable"
 PREDICTION_TOLERANCE = 0.15  # the optimal total within 15% of its prediction
@@ -26,7 +27,7 @@ class Evidence:
     """What the claims are checked on; any part may be missing (empty or None)."""
 
     threshold: float
-    summaries: list[dict[str, Any]] = field(default_factory=list)
+    summaries: list[ContinualSummary] = field(default_factory=list)
     predicted: pd.DataFrame | None = None  # metrics.frontier_stats of the predicted totals
     table: pd.DataFrame | None = None  # metrics.summary_table
     ablations: pd.DataFrame | None = None  # ablations.ablation_table
@@ -36,17 +37,17 @@ class Evidence:
     planned_ratio: float | None = None  # optimal / scratch of the plans on the pooled matrix
 
 
-def _runs(ev: Evidence, rule: str) -> list[dict[str, Any]]:
-    return [s for s in ev.summaries if s["rule"] == rule and metrics._same(s.get("threshold"), ev.threshold)]
+def _runs(ev: Evidence, rule: str) -> list[ContinualSummary]:
+    return [s for s in ev.summaries if s.rule == rule and metrics._same(s.threshold, ev.threshold)]
 
 
 def _totals(ev: Evidence, rule: str) -> np.ndarray:
-    return np.array([float(s["totals"]["env_steps"]) for s in _runs(ev, rule)], dtype=float)
+    return np.array([float(s.totals.env_steps) for s in _runs(ev, rule)], dtype=float)
 
 
 def _totals_by_seed(ev: Evidence, rule: str) -> dict[Any, float]:
     runs = _runs(ev, rule)
-    return metrics.totals_by_seed([s["seed"] for s in runs], [s["totals"]["env_steps"] for s in runs])
+    return metrics.totals_by_seed([s.seed for s in runs], [s.totals.env_steps for s in runs])
 
 
 def _ci(v: float, lo: float, hi: float) -> str:
@@ -104,15 +105,20 @@ def _frontier_row(ev: Evidence) -> dict[str, str]:
     )
 
 
-def in_sample(summary: dict[str, Any]) -> bool:
+def in_sample(summary: ContinualSummary) -> bool:
     """A continual run whose transfers replay the matrix's own runs: its seed is one of the matrix's
     base seeds (same base seed, transfer seed and settings: identical runs)."""
-    seeds = (summary.get("config") or {}).get("matrix_seeds") or []
-    return summary.get("rule") != "scratch" and summary.get("seed") in seeds
+    seeds = (summary.config or {}).get("matrix_seeds") or []
+    return summary.rule != "scratch" and summary.seed in seeds
 
 
-def _aop(runs: list[dict[str, Any]], reps: int) -> str:
-    values = [s["totals"]["env_steps"] / s["totals"]["predicted"] for s in runs if s["totals"].get("predicted")]
+def _actual_over_predicted(runs: list[ContinualSummary]) -> list[float]:
+    """Each run's total over its plan's prediction (runs without one left out)."""
+    return [s.totals.env_steps / s.totals.predicted for s in runs if s.totals.predicted]
+
+
+def _aop(runs: list[ContinualSummary], reps: int) -> str:
+    values = _actual_over_predicted(runs)
     if not values:
         return "none"
     lo, hi = metrics.interval(values, reps=reps)
@@ -136,7 +142,7 @@ def _prediction_row(ev: Evidence) -> dict[str, str]:
         f"matrix's transfers) {_aop(seen, ev.reps)}, new seeds {_aop(new, ev.reps)}"
     )
     if new:
-        values = [s["totals"]["env_steps"] / s["totals"]["predicted"] for s in new if s["totals"].get("predicted")]
+        values = _actual_over_predicted(new)
         v = float(np.mean(values)) if values else v
     ok = abs(v - 1) <= PREDICTION_TOLERANCE
     return dict(

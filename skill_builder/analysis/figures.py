@@ -28,6 +28,7 @@ from matplotlib.ticker import FuncFormatter
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.store.records import read_curve
+from skill_builder.store.summary import ContinualSummary
 
 log = logging.getLogger(__name__)
 
@@ -515,39 +516,39 @@ _LEADING_NUMBER = re.compile(r"^(\d+)")
 
 
 def continual_curve(
-    summary: Mapping[str, Any], summary_dir: Path | str
+    summary: ContinualSummary, summary_dir: Path | str | None = None
 ) -> tuple[pd.DataFrame, list[tuple[float, str]]]:
     """One curve for a whole continual run: every attempt's curve.csv, shifted by the env steps
     of the attempts before it, and the (start step, 'base→target') boundary of each attempt.
+    `summary_dir`: the run's folder (default: the one the summary was read from).
 
     Attempts are ordered by the number their run_dir starts with ('attempts/01_...'); without
     such unique numbers, by task in the run's learning order (summary 'order', else the planned
-    curriculum's, else 'tasks'), then in listed order. An attempt spans its summary env_steps
-    (else its curve's last step); a missing curve.csv is skipped with a warning. Columns:
+    curriculum's, else 'tasks'), then in listed order. An attempt spans its summary env_steps;
+    a missing curve.csv is skipped with a warning. Columns:
     env_steps (cumulative), local_steps, success_rate, mean_return, task, base, outcome, attempt."""
-    summary_dir = Path(summary_dir)
-    per_task = summary.get("per_task", {})
-    order = list(summary.get("order") or summary.get("curriculum", {}).get("order") or summary.get("tasks") or [])
-    order += [t for t in summary.get("tasks", []) if t not in order]
+    summary_dir = Path(summary.folder if summary_dir is None else summary_dir)
+    per_task = summary.per_task
+    order = list(summary.order or summary.curriculum.get("order") or summary.tasks)
+    order += [t for t in summary.tasks if t not in order]
     order += [t for t in per_task if t not in order]
-    attempts = [(task, a) for task in order if task in per_task for a in per_task[task].get("attempts", [])]
-    numbers = [_LEADING_NUMBER.match(Path(a.get("run_dir", "")).name) for _, a in attempts]
+    attempts = [(task, a) for task in order if task in per_task for a in per_task[task].attempts]
+    numbers = [_LEADING_NUMBER.match(Path(a.run_dir).name) for _, a in attempts]
     if attempts and all(numbers) and len({int(m.group(1)) for m in numbers}) == len(numbers):
         keyed = sorted(zip((int(m.group(1)) for m in numbers), range(len(attempts)), attempts, strict=True))
         attempts = [a for _, _, a in keyed]
 
     frames, boundaries, offset = [], [], 0.0
     for k, (task, attempt) in enumerate(attempts):
-        base, outcome = attempt.get("base", "?"), attempt.get("outcome", "?")
+        base, outcome = attempt.base, attempt.outcome
         label = f"{short_name(base)}→{short_name(task)}" + ("" if outcome == "success" else f" ({outcome})")
         boundaries.append((offset, label))
         curve = None
-        directory = summary_dir / attempt.get("run_dir", "")
+        directory = summary_dir / attempt.run_dir
         try:
             curve = read_curve(directory)
         except FileNotFoundError:
             log.warning("no curve.csv in %s; the attempt %s is left blank", directory, label)
-        length = attempt.get("env_steps")
         if curve is not None and not curve.empty:
             part = curve.sort_values("env_steps", kind="stable")
             frames.append(
@@ -564,9 +565,7 @@ def continual_curve(
                     }
                 )
             )
-            if length is None:
-                length = float(part["env_steps"].max())
-        offset += float(length or 0.0)
+        offset += float(attempt.env_steps)
     columns = [
         "env_steps",
         "local_steps",

@@ -24,6 +24,7 @@ from skill_builder.errors import UserError
 from skill_builder.plan.costs import cost_matrix, edge_costs
 from skill_builder.plan.curriculum import RULES
 from skill_builder.store.records import RunRecord
+from skill_builder.store.summary import Attempt, ContinualSummary
 
 log = logging.getLogger(__name__)
 
@@ -104,15 +105,10 @@ def frontier_predicted(
     return pd.DataFrame(rows, columns=FRONTIER_COLUMNS)
 
 
-def frontier_actual(summaries: list[dict[str, Any]]) -> pd.DataFrame:
+def frontier_actual(summaries: list[ContinualSummary]) -> pd.DataFrame:
     """Measured total env steps of each continual run (columns rule, threshold, seed, total)."""
     rows = [
-        dict(
-            rule=s["rule"],
-            threshold=float(s["threshold"]),
-            seed=int(s.get("seed", 0)),
-            total=float(s["totals"]["env_steps"]),
-        )
+        dict(rule=s.rule, threshold=float(s.threshold), seed=int(s.seed), total=float(s.totals.env_steps))
         for s in summaries
     ]
     return pd.DataFrame(rows, columns=FRONTIER_COLUMNS)
@@ -335,24 +331,16 @@ def _num(v: Any) -> float:
     return float("nan") if v is None else float(v)
 
 
-def forgetting(summary: dict[str, Any]) -> pd.DataFrame:
+def forgetting(summary: ContinualSummary) -> pd.DataFrame:
     """Per task of a continual summary: success when stored, at the end, and forgetting = the drop."""
-    per_task = summary.get("per_task", {})
-    order = [t for t in summary.get("tasks", []) if t in per_task] + [
-        t for t in per_task if t not in summary.get("tasks", [])
-    ]
+    per_task = summary.per_task
+    order = [t for t in summary.tasks if t in per_task] + [t for t in per_task if t not in summary.tasks]
     rows = []
     for task in order:
         info = per_task[task]
-        stored, end = _num(info.get("success_when_stored")), _num(info.get("success_at_end"))
+        stored, end = _num(info.success_when_stored), _num(info.success_at_end)
         rows.append(
-            dict(
-                task=task,
-                base=info.get("base"),
-                success_when_stored=stored,
-                success_at_end=end,
-                forgetting=stored - end,
-            )
+            dict(task=task, base=info.base, success_when_stored=stored, success_at_end=end, forgetting=stored - end)
         )
     return pd.DataFrame(rows, columns=["task", "base", "success_when_stored", "success_at_end", "forgetting"])
 
@@ -387,7 +375,7 @@ SUMMARY_COLUMNS = [
 
 
 def summary_table(
-    summaries: list[dict[str, Any]], threshold: float | None = 0.9, reps: int = BOOTSTRAP_REPS, seed: int = 0
+    summaries: list[ContinualSummary], threshold: float | None = 0.9, reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> pd.DataFrame:
     """One row per rule over the continual runs at `threshold` (None: all runs), with 95%
     bootstrap intervals over seeds (`*_lo`, `*_hi`): the total env steps (mean, std with ddof 0,
@@ -397,19 +385,19 @@ def summary_table(
     actual / predicted (each run against its own plan's prediction); mean rejections and wall time;
     `incomplete`: the runs that never learned every task (`all_reached` false), whose totals are
     in the means all the same (they are what the rule paid)."""
-    chosen = [s for s in summaries if threshold is None or _same(s.get("threshold"), threshold)]
+    chosen = [s for s in summaries if threshold is None or _same(s.threshold, threshold)]
     rows = []
     for s in chosen:
-        totals = s.get("totals", {})
+        totals = s.totals
         rows.append(
             dict(
-                rule=s["rule"],
-                seed=s.get("seed"),
-                total=_num(totals.get("env_steps")),
-                predicted=_num(totals.get("predicted")),
-                rejections=_num(totals.get("rejections", 0)),
-                wall_time=_num(totals.get("wall_time")),
-                incomplete=totals.get("all_reached") is False,
+                rule=s.rule,
+                seed=s.seed,
+                total=_num(totals.env_steps),
+                predicted=_num(totals.predicted),
+                rejections=_num(totals.rejections),
+                wall_time=_num(totals.wall_time),
+                incomplete=totals.all_reached is False,
             )
         )
     columns = ["rule", "seed", "total", "predicted", "rejections", "wall_time", "incomplete"]
@@ -558,24 +546,24 @@ ATTEMPT_KINDS = (
 )
 
 
-def attempt_kind(attempt: dict[str, Any]) -> str:
+def attempt_kind(attempt: Attempt) -> str:
     """An attempt of a continual run as the steps breakdown names it: `transfer` or `scratch`
     and its outcome (`success` shown as `reached`)."""
-    source = "scratch" if attempt["base"] == SCRATCH else "transfer"
-    outcome = "reached" if attempt["outcome"] == "success" else attempt["outcome"]
+    source = "scratch" if attempt.base == SCRATCH else "transfer"
+    outcome = "reached" if attempt.outcome == "success" else attempt.outcome
     return f"{source} {outcome}"
 
 
-def steps_breakdown(summaries: list[dict[str, Any]], threshold: float | None = 0.9) -> pd.DataFrame:
+def steps_breakdown(summaries: list[ContinualSummary], threshold: float | None = 0.9) -> pd.DataFrame:
     """Where each rule's env steps went: per rule the mean over its runs of the env steps (and
     the mean number) of attempts of each kind (ATTEMPT_KINDS, then any other), and the mean total."""
     rows = []
     for s in summaries:
-        if threshold is not None and not _same(s.get("threshold"), threshold):
+        if threshold is not None and not _same(s.threshold, threshold):
             continue
-        for info in s["per_task"].values():
-            for a in info["attempts"]:
-                rows.append(dict(rule=s["rule"], seed=s["seed"], kind=attempt_kind(a), steps=float(a["env_steps"])))
+        for info in s.per_task.values():
+            for a in info.attempts:
+                rows.append(dict(rule=s.rule, seed=s.seed, kind=attempt_kind(a), steps=float(a.env_steps)))
     if not rows:
         return pd.DataFrame(columns=["rule", "runs", "total"])
     frame = pd.DataFrame(rows)

@@ -36,6 +36,7 @@ from skill_builder.plan.curriculum import RULES, plan
 from skill_builder.store.files import write_atomic
 from skill_builder.store.layout import load_summaries, scratch_dirs
 from skill_builder.store.records import load_records, read_curve
+from skill_builder.store.summary import ContinualSummary
 
 log = logging.getLogger(__name__)
 CAP_FACTORS = (1.0, 2.0)
@@ -90,14 +91,14 @@ def _pair_curves(store: Path, target: str, seed: int = 0) -> dict[str, pd.DataFr
     return {p.parts[-3].split("__")[0]: read_curve(p.parent) for p in dirs}
 
 
-def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget: float) -> pd.DataFrame:
+def forward_transfer_table(store: Path, summaries: list[ContinualSummary], budget: float) -> pd.DataFrame:
     """Forward transfer of each successful transfer attempt of the continual runs, against the
     mean over every from-scratch seed of its target (0 for tasks learned from scratch)."""
     rows = []
     scratch_of: dict[str, list[pd.DataFrame]] = {}  # every run of a study shares its scratch seeds
     for s in summaries:
-        for task, info in s["per_task"].items():
-            ok = [a for a in info["attempts"] if a["outcome"] == "success"]
+        for task, info in s.per_task.items():
+            ok = [a for a in info.attempts if a.outcome == "success"]
             if not ok:
                 continue
             attempt = ok[-1]
@@ -105,10 +106,10 @@ def forward_transfer_table(store: Path, summaries: list[dict[str, Any]], budget:
             if task not in scratch_of:
                 scratch_of[task] = _scratch_curves(store, task)
             scratch = scratch_of[task]
-            if attempt["base"] != SCRATCH and scratch:
-                curve = read_curve(Path(s["_dir"]) / attempt["run_dir"])
+            if attempt.base != SCRATCH and scratch:
+                curve = read_curve(Path(s.folder) / attempt.run_dir)
                 ft = metrics.forward_transfer(curve, scratch, budget)
-            rows.append({"rule": s["rule"], "seed": s["seed"], "task": task, "base": attempt["base"], "ft": ft})
+            rows.append({"rule": s.rule, "seed": s.seed, "task": task, "base": attempt.base, "ft": ft})
     return pd.DataFrame(rows, columns=["rule", "seed", "task", "base", "ft"])
 
 
@@ -297,7 +298,7 @@ def _curve_figures(r: _Report) -> None:
             )
 
 
-def _continual_tables(r: _Report, summaries: list[dict[str, Any]]) -> tuple[Any, pd.DataFrame]:
+def _continual_tables(r: _Report, summaries: list[ContinualSummary]) -> tuple[Any, pd.DataFrame]:
     """The continual summary table and steps breakdown (with CSVs); returns the actual frontier's stats."""
     actual = metrics.frontier_actual(summaries)
     actual.to_csv(r.out / "frontier_actual.csv", index=False)
@@ -333,7 +334,7 @@ def _continual_tables(r: _Report, summaries: list[dict[str, Any]]) -> tuple[Any,
     return act_stats, table
 
 
-def _forward_transfer_section(r: _Report, summaries: list[dict[str, Any]]) -> None:
+def _forward_transfer_section(r: _Report, summaries: list[ContinualSummary]) -> None:
     """forward_transfer.csv and its per-rule section, if any transfer succeeded."""
     ft = forward_transfer_table(r.store, summaries, r.budget)
     if not ft.empty:
@@ -347,10 +348,10 @@ def _forward_transfer_section(r: _Report, summaries: list[dict[str, Any]]) -> No
         ]
 
 
-def _forgetting_section(r: _Report, summaries: list[dict[str, Any]]) -> pd.DataFrame:
+def _forgetting_section(r: _Report, summaries: list[ContinualSummary]) -> pd.DataFrame:
     """forgetting.csv and its per-rule section; returns the per-task forgetting of every run."""
     forgetting = pd.concat(
-        [metrics.forgetting(s).assign(rule=s["rule"], seed=s["seed"]) for s in summaries], ignore_index=True
+        [metrics.forgetting(s).assign(rule=s.rule, seed=s.seed) for s in summaries], ignore_index=True
     )
     forgetting.to_csv(r.out / "forgetting.csv", index=False)
     agg = forgetting.groupby("rule")[["success_when_stored", "success_at_end", "forgetting"]].mean()
@@ -363,33 +364,33 @@ def _forgetting_section(r: _Report, summaries: list[dict[str, Any]]) -> pd.DataF
     return forgetting
 
 
-def _continual_figures(r: _Report, summaries: list[dict[str, Any]]) -> None:
+def _continual_figures(r: _Report, summaries: list[ContinualSummary]) -> None:
     """One figure per rule of the learning curve of its first continual run."""
     for rule in RULES:
-        runs = [s for s in summaries if s["rule"] == rule]
+        runs = [s for s in summaries if s.rule == rule]
         if runs:
-            curve, bounds = figures.continual_curve(runs[0], runs[0]["_dir"])
+            curve, bounds = figures.continual_curve(runs[0])
             if not curve.empty:
                 r.written[f"continual_{rule}"] = figures.plot_curves(
-                    {f"{figures.rule_label(rule)} seed {runs[0]['seed']}": curve},
+                    {f"{figures.rule_label(rule)} seed {runs[0].seed}": curve},
                     r.out / f"continual_{rule}.png",
                     bounds,
                     title=f"Continual run, {figures.rule_label(rule)} curriculum",
                 )
 
 
-def _prediction_figure(r: _Report, summaries: list[dict[str, Any]]) -> None:
+def _prediction_figure(r: _Report, summaries: list[ContinualSummary]) -> None:
     """Each continual run that holds its predictive distribution, against it (prediction.png)."""
     runs = [
         {
-            "rule": s["rule"],
-            "seed": s["seed"],
-            "total": s["totals"]["env_steps"],
+            "rule": s.rule,
+            "seed": s.seed,
+            "total": s.totals.env_steps,
             "in_sample": in_sample(s),
-            "prediction": s["prediction"],
+            "prediction": s.prediction,
         }
         for s in summaries
-        if s.get("prediction") and metrics._same(s.get("threshold"), r.threshold)
+        if s.prediction and metrics._same(s.threshold, r.threshold)
     ]
     if not runs:
         return

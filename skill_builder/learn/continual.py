@@ -40,6 +40,16 @@ from skill_builder.store.files import read_json, write_json
 from skill_builder.store.layout import continual_dir, has_record, move_aside, run_dir
 from skill_builder.store.records import RunRecord, check_settings, read_curve, read_record, write_record
 from skill_builder.store.skills import Skill, SkillLibrary
+from skill_builder.store.summary import (
+    SUMMARY,
+    Attempt,
+    ContinualSummary,
+    Phase,
+    TaskResult,
+    Totals,
+    read_summary,
+    write_summary,
+)
 
 log = logging.getLogger(__name__)
 
@@ -152,7 +162,7 @@ class Start:
     bases: dict[str, LibrarySkill] = field(default_factory=dict)
     library: dict[str, Any] | None = None  # the initial library M_0 (library.InitialLibrary.to_dict)
     install: InitialLibrary | None = None  # M_0 still to copy into the run's own library
-    previous: dict[str, Any] | None = None  # the finished summary this run continues
+    previous: ContinualSummary | None = None  # the finished summary this run continues
     done: bool = False  # that summary already covers the task set: nothing to do
 
     @property
@@ -161,9 +171,9 @@ class Start:
         return list(self.learned)
 
     @property
-    def earlier(self) -> dict[str, Any]:
+    def earlier(self) -> dict[str, TaskResult]:
         """The per_task entries of the finished phases this run continues (none for a new run)."""
-        return (self.previous or {}).get("per_task", {})
+        return self.previous.per_task if self.previous is not None else {}
 
     def todo(self, tasks: list[str]) -> list[str]:
         """The tasks of `tasks` still to learn, in their order."""
@@ -185,13 +195,13 @@ def resolve_start(
     source = str(Path(library).expanduser().resolve()) if library else None
     if settings.force:  # the old folder is moved aside: a fresh start
         return _fresh(open_library(library, settings, strict) if library else None)
-    if (root / "summary.json").exists():
-        done = read_json(root / "summary.json")
+    if (root / SUMMARY).exists():
+        done = read_summary(root)
         _check_protocol(done, root, cost_model, settings.budget.threshold)
-        _check_library(done.get("library"), source, root)
-        old = list(done["tasks"])
+        _check_library(done.library, source, root)
+        old = list(done.tasks)
         if set(settings.tasks) <= set(old):
-            return Start(previous=done, done=True, library=done.get("library"))
+            return Start(previous=done, done=True, library=done.library)
         lacking = [t for t in old if t not in settings.tasks]
         if lacking:
             raise UserError(
@@ -232,12 +242,12 @@ def _fresh(given: InitialLibrary | None) -> Start:
     )
 
 
-def _extension(settings: Settings, root: Path, done: dict[str, Any]) -> Start:
+def _extension(settings: Settings, root: Path, done: ContinualSummary) -> Start:
     """A start extending the finished run `done` at `root`: its tasks stay learned."""
-    per_task = done["per_task"]
-    learned = {t: per_task[t]["base"] for t in done["order"]}
-    reached = {t: bool(per_task[t]["reached_threshold"]) for t in learned}
-    skills = {t: per_task[t]["skill"] for t in learned if per_task[t].get("skill")}
+    per_task = done.per_task
+    learned = {t: per_task[t].base for t in done.order}
+    reached = {t: bool(per_task[t].reached_threshold) for t in learned}
+    skills = {t: per_task[t].skill for t in learned if per_task[t].skill}
     lib = SkillLibrary(root / "skills")
     bases = {
         t: own_skill(lib, t, sid)
@@ -250,19 +260,19 @@ def _extension(settings: Settings, root: Path, done: dict[str, Any]) -> Start:
         ", ".join(learned),
         ", ".join(t for t in settings.tasks if t not in learned),
     )
-    return Start(learned, reached, skills, bases, library=done.get("library"), previous=done)
+    return Start(learned, reached, skills, bases, library=done.library, previous=done)
 
 
-def _check_protocol(done: dict[str, Any], root: Path, cost_model: str, threshold: float) -> None:
+def _check_protocol(done: ContinualSummary, root: Path, cost_model: str, threshold: float) -> None:
     """A finished run is continued only with its cost model and threshold."""
-    if done.get("cost_model", "paper") != cost_model:
+    if done.cost_model != cost_model:
         raise UserError(
-            f"{root} was planned with curriculum.cost_model={done.get('cost_model', 'paper')}, not {cost_model}; "
+            f"{root} was planned with curriculum.cost_model={done.cost_model}, not {cost_model}; "
             "use another store= or force=true to run it again"
         )
-    if not math.isclose(float(done.get("threshold", threshold)), threshold):
+    if not math.isclose(float(done.threshold), threshold):
         raise UserError(
-            f"{root} learned its tasks to budget.threshold={done['threshold']:g}, not {threshold:g}; "
+            f"{root} learned its tasks to budget.threshold={done.threshold:g}, not {threshold:g}; "
             "use another store= or force=true to run it again"
         )
 
@@ -300,15 +310,16 @@ class _Progress:
     @classmethod
     def resume(cls, start: Start, library: SkillLibrary, tasks: list[str], started: float) -> _Progress:
         """The state at a phase's start: the tasks `start` holds and the counts of the finished phases."""
-        totals = (start.previous or {}).get("totals", {})
-        first = int(totals.get("attempts", 0))
+        totals = start.previous.totals if start.previous is not None else Totals()
+        earlier = start.earlier
+        first = int(totals.attempts)
         return cls(
             learned=dict(start.learned),
             reached=dict(start.reached),
             skills={t: library.get(sid) for t, sid in start.skills.items()},
-            attempts={t: list(start.earlier.get(t, {}).get("attempts", [])) for t in tasks},
-            steps={t: int(info.get("env_steps", 0)) for t, info in start.earlier.items()},
-            total=int(totals.get("env_steps", 0)),
+            attempts={t: [a.to_dict() for a in earlier[t].attempts] if t in earlier else [] for t in tasks},
+            steps={t: int(info.env_steps) for t, info in earlier.items()},
+            total=int(totals.env_steps),
             number=first,
             first=first,
             started=started,
@@ -344,7 +355,7 @@ def run_continual(
     costs_info: dict[str, Any] | None = None,
     first: Curriculum | None = None,
     prediction: dict[str, Any] | None = None,
-) -> dict[str, Any]:
+) -> ContinualSummary:
     """Learn every task of `settings.tasks` continually; write and return summary.json.
 
     `prediction`: the predictive distribution of the run's total made before it started
@@ -361,7 +372,7 @@ def run_continual(
         start = resolve_start(settings, rule, seed, cost_model=cost_model)
     if start.done:
         log.info("continual run %s already finished; force=true to run it again", root)
-        return dict(start.previous or {})
+        return start.previous
     library, progress = _begin_phase(settings, root, rule, start)
     plan_seed = seed if plan_seed is None else plan_seed
     replan = partial(_replan, costs, rule, plan_seed, settings.tasks, progress)
@@ -370,28 +381,28 @@ def run_continual(
     _learn(settings, root, seed, library, progress, initial, replan, tracker)
     per_task = _per_task(settings, seed, library, progress, start, evaluation or EvalConfig())
     phases = _all_phases(settings, start, progress, initial, costs, cost_model, costs_info)
-    summary = {
-        "kind": "continual",
-        "rule": rule,
-        "seed": seed,
-        "plan_seed": plan_seed,
-        "cost_model": cost_model,
-        "planner": "simulated" if first is not None else "edmonds",
-        "threshold": settings.budget.threshold,
-        "tasks": settings.tasks,
-        "order": list(progress.learned),
-        "per_task": per_task,
-        "totals": _totals(progress, phases),
-        "prediction": prediction,
+    summary = ContinualSummary(
+        rule=rule,
+        seed=seed,
+        plan_seed=plan_seed,
+        cost_model=cost_model,
+        planner="simulated" if first is not None else "edmonds",
+        threshold=settings.budget.threshold,
+        tasks=list(settings.tasks),
+        order=list(progress.learned),
+        per_task=per_task,
+        totals=_totals(progress, phases),
+        prediction=prediction,
         # the last phase's initial plan: every task, those held at its start fixed
-        "curriculum": initial.to_dict(),
-        "replans": [{**r, "phase": p["phase"]} for p in phases for r in p["replans"]],
-        "phases": phases,
-        "library": start.library,
-        "costs": costs_info,
-        "config": settings.config,
-    }
-    write_json(root / "summary.json", summary)
+        curriculum=initial.to_dict(),
+        replans=[{**r, "phase": p.phase} for p in phases for r in p.replans],
+        phases=phases,
+        library=start.library,
+        costs=costs_info,
+        config=settings.config,
+        folder=root,
+    )
+    write_summary(root, summary)
     return summary
 
 
@@ -469,7 +480,7 @@ def _learn(
 
 def _per_task(
     settings: Settings, seed: int, library: SkillLibrary, progress: _Progress, start: Start, evaluation: EvalConfig
-) -> dict[str, Any]:
+) -> dict[str, TaskResult]:
     """The summary's per_task: a task of a finished phase as it was, a new one with its attempts and skill."""
     per_task = {}
     for task in settings.tasks:
@@ -477,18 +488,16 @@ def _per_task(
             per_task[task] = start.earlier[task]  # learned in an earlier phase: kept as it was
             continue
         skill = progress.skills.get(task)
-        at_end = _success_at_end(settings, seed, library, skill, evaluation)
-        per_task[task] = {
-            "base": progress.learned[task],
-            "reached_threshold": progress.reached[task],
-            "attempts": progress.attempts[task],
-            "env_steps": progress.steps.get(task, 0),
-            "skill": skill.id if skill else None,
-            "success_when_stored": skill.meta.get("success_rate") if skill else None,
-            "success_at_end": at_end,
-        }
-        if progress.learned[task] == LIBRARY and skill is not None:
-            per_task[task]["source"] = skill.meta.get("source")
+        per_task[task] = TaskResult(
+            base=progress.learned[task],
+            reached_threshold=progress.reached[task],
+            attempts=[Attempt.from_dict(a) for a in progress.attempts[task]],
+            env_steps=progress.steps.get(task, 0),
+            skill=skill.id if skill else None,
+            success_when_stored=skill.meta.get("success_rate") if skill else None,
+            success_at_end=_success_at_end(settings, seed, library, skill, evaluation),
+            source=skill.meta.get("source") if skill and progress.learned[task] == LIBRARY else None,
+        )
     return per_task
 
 
@@ -519,50 +528,51 @@ def _all_phases(
     costs: pd.DataFrame | None,
     cost_model: str,
     costs_info: dict[str, Any] | None,
-) -> list[dict[str, Any]]:
+) -> list[Phase]:
     """The summary's phases: those of the summary this run continues, then this one."""
     tasks = settings.tasks
     todo = start.todo(tasks)
-    new_attempts = [a for t in tasks for a in progress.attempts[t][len(start.earlier.get(t, {}).get("attempts", [])) :]]
-    phase = {
-        "phase": 0,
-        "task_set": list(tasks),
-        "held": start.held,
-        "tasks": [t for t in progress.learned if t in todo],
-        "env_steps": progress.phase_steps,
-        "attempts": progress.number - progress.first,
-        "rejections": sum(a["outcome"] == "rejected" for a in new_attempts),
-        "predicted": initial.predicted_cost,
-        "unmeasured_edges": initial.unmeasured,
-        "scratch": float(sum(_scratch_cost(costs, t) for t in todo)),
-        "cost_model": cost_model,
-        "curriculum": initial.to_dict(),
-        "replans": progress.replans,
-        "costs": costs_info,
-        "wall_time": time.time() - progress.started,
-        "config": settings.config,  # a later phase may run with other settings
-    }
-    phases = [*_phases(start.previous or {}), phase]
-    phase["phase"] = len(phases)
-    return phases
+    earlier = start.earlier
+    before = {t: len(earlier[t].attempts) if t in earlier else 0 for t in tasks}  # the finished phases'
+    new_attempts = [a for t in tasks for a in progress.attempts[t][before[t] :]]
+    previous = start.previous.phases if start.previous is not None else []
+    phase = Phase(
+        phase=len(previous) + 1,
+        task_set=list(tasks),
+        held=start.held,
+        tasks=[t for t in progress.learned if t in todo],
+        env_steps=progress.phase_steps,
+        attempts=progress.number - progress.first,
+        rejections=sum(a["outcome"] == "rejected" for a in new_attempts),
+        predicted=initial.predicted_cost,
+        unmeasured_edges=initial.unmeasured,
+        scratch=float(sum(_scratch_cost(costs, t) for t in todo)),
+        cost_model=cost_model,
+        curriculum=initial.to_dict(),
+        replans=progress.replans,
+        costs=costs_info,
+        wall_time=time.time() - progress.started,
+        config=settings.config,  # a later phase may run with other settings
+    )
+    return [*previous, phase]
 
 
-def _totals(progress: _Progress, phases: list[dict[str, Any]]) -> dict[str, Any]:
+def _totals(progress: _Progress, phases: list[Phase]) -> Totals:
     """The summary's totals: over every phase of the run."""
     every = [a for v in progress.attempts.values() for a in v]
-    return {
-        "env_steps": progress.total,
-        "predicted": float(sum(p["predicted"] for p in phases)),
-        "unmeasured_edges": int(sum(p.get("unmeasured_edges", 0) for p in phases)),
-        "scratch": float(sum(p["scratch"] for p in phases)),
-        "rejections": sum(a["outcome"] == "rejected" for a in every),
-        "failed_attempts": sum(a["outcome"] != "success" for a in every),
-        "attempts": progress.number,
-        "all_reached": all(progress.reached.values()),
-        "wall_time": float(sum(p["wall_time"] for p in phases)),
-        "library_tasks": sum(b == LIBRARY for b in progress.learned.values()),
-        "phases": len(phases),
-    }
+    return Totals(
+        env_steps=progress.total,
+        predicted=float(sum(p.predicted for p in phases)),
+        unmeasured_edges=int(sum(p.unmeasured_edges for p in phases)),
+        scratch=float(sum(p.scratch for p in phases)),
+        rejections=sum(a["outcome"] == "rejected" for a in every),
+        failed_attempts=sum(a["outcome"] != "success" for a in every),
+        attempts=progress.number,
+        all_reached=all(progress.reached.values()),
+        wall_time=float(sum(p.wall_time for p in phases)),
+        library_tasks=sum(b == LIBRARY for b in progress.learned.values()),
+        phases=len(phases),
+    )
 
 
 def _scratch_cost(costs: pd.DataFrame, task: str) -> float:
@@ -571,35 +581,6 @@ def _scratch_cost(costs: pd.DataFrame, task: str) -> float:
     return 0.0 if math.isnan(value) else value
 
 
-def _phases(prev: dict[str, Any]) -> list[dict[str, Any]]:
-    """The phases of a finished summary (one, for a summary from before phases were recorded)."""
-    if not prev:
-        return []
-    if prev.get("phases"):
-        return list(prev["phases"])
-    t = prev["totals"]
-    return [
-        {
-            "phase": 1,
-            "task_set": list(prev["tasks"]),
-            "held": [],
-            "tasks": list(prev["order"]),
-            "env_steps": t["env_steps"],
-            "attempts": t["attempts"],
-            "rejections": t["rejections"],
-            "predicted": t["predicted"],
-            "unmeasured_edges": t.get("unmeasured_edges", 0),
-            "scratch": t["scratch"],
-            "cost_model": prev.get("cost_model", "paper"),
-            "curriculum": prev["curriculum"],
-            "replans": list(prev.get("replans", [])),
-            "costs": None,
-            "wall_time": t.get("wall_time", 0.0),
-            "config": prev.get("config", {}),
-        }
-    ]
-
-
-def initial_curriculum(summary: dict[str, Any]) -> Curriculum:
+def initial_curriculum(summary: ContinualSummary) -> Curriculum:
     """The curriculum a continual run started from."""
-    return Curriculum.from_dict(summary["curriculum"])
+    return Curriculum.from_dict(summary.curriculum)

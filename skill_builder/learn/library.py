@@ -47,6 +47,7 @@ from skill_builder.store.files import read_json
 from skill_builder.store.layout import has_record, run_dir
 from skill_builder.store.records import RunRecord
 from skill_builder.store.skills import Skill, SkillLibrary, checksum_problem
+from skill_builder.store.summary import SUMMARY, read_summary
 
 log = logging.getLogger(__name__)
 
@@ -168,14 +169,11 @@ def _shape_problem(meta: dict[str, Any], wanted: dict[str, Any]) -> str | None:
 def _candidates(root: Path) -> tuple[dict[str, list[Path]], str, Path]:
     """Skill folders by task hint (the id's first part), what kind of folder `root` is, and the
     folder the skills are in."""
-    if (root / "summary.json").exists():
-        summary = read_json(root / "summary.json")
-        if summary.get("kind") != "continual":
-            raise UserError(f"library {root}: summary.json is not a continual run's summary")
+    if (root / SUMMARY).exists():
         found: dict[str, list[Path]] = {}
-        for task, info in summary.get("per_task", {}).items():
-            if info.get("skill"):
-                found.setdefault(task, []).append(root / "skills" / info["skill"])
+        for task, info in read_summary(root).per_task.items():
+            if info.skill:
+                found.setdefault(task, []).append(root / "skills" / info.skill)
         return found, "continual run", root / "skills"
     kind = "skill library"
     if not any(p.parent.name[:1] != "." for p in root.glob("*/meta.json")) and (root / "skills").is_dir():

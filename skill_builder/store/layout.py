@@ -18,11 +18,10 @@ import shutil
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
-from skill_builder.store.files import read_json
+from skill_builder.store.summary import SUMMARY, ContinualSummary, read_summary
 
 log = logging.getLogger(__name__)
 SEED_DIR = re.compile(r"^seed(\d+)$")
@@ -84,23 +83,20 @@ def continual_dir(store: Path, rule: str, seed: int) -> Path:
     return Path(store) / "continual" / rule / f"seed{seed}"
 
 
-def continual_dirs(store: Path, rule: str = "*", filename: str = "summary.json") -> list[Path]:
+def continual_dirs(store: Path, rule: str = "*", filename: str = SUMMARY) -> list[Path]:
     """Every continual run folder of `rule` (a glob) that holds `filename`, seed folders only."""
     return seed_dirs(p.parent for p in Path(store).glob(f"continual/{rule}/seed*/{filename}"))
 
 
-def load_summaries(store: Path, rule: str = "*") -> list[dict[str, Any]]:
-    """Every finished continual summary in a store (with its folder as `_dir`); unreadable ones
+def load_summaries(store: Path, rule: str = "*") -> list[ContinualSummary]:
+    """Every finished continual summary in a store (each with its `folder`); unreadable ones
     are skipped with a warning."""
     out = []
     for folder in continual_dirs(store, rule):
         try:
-            summary = read_json(folder / "summary.json")
+            out.append(read_summary(folder))
         except UserError as ex:
-            log.warning("skipped %s: %s", folder / "summary.json", ex)
-            continue
-        summary["_dir"] = str(folder)
-        out.append(summary)
+            log.warning("skipped %s: %s", folder / SUMMARY, ex)
     return out
 
 
