@@ -185,7 +185,7 @@ def mode_continual(cfg: DictConfig) -> None:
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(plan, tracker)
-        tracker.summary({f"total/{k}": v for k, v in summary["totals"].items()})
+        tracker.summary({f"total/{k}": v for k, v in summary.totals.to_dict().items()})
         figures = continual_figures(summary, plan.root)
         for p in figures:
             tracker.image(f"figures/{p.stem}", p)
@@ -200,7 +200,7 @@ def mode_continual(cfg: DictConfig) -> None:
         print("report of the whole store: run `mode=report` with the same overrides once the sweep is done")
     elif cfg.report_after:
         tasks = list(cfg.task_set.tasks)
-        if summary.get("library"):  # the store measures only the tasks learned here: report on those
+        if summary.library:  # the store measures only the tasks learned here: report on those
             tasks = [t for t in tasks if scratch_dirs(Path(cfg.store), t)] or tasks
         report = _report(cfg, Path(cfg.store) / "report", tasks)
         print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")

@@ -7,6 +7,8 @@ from typing import Any
 
 import pandas as pd
 
+from skill_builder.store.summary import ContinualSummary
+
 
 def _steps(v: float) -> str:
     return f"{v:,.0f}"
@@ -43,34 +45,33 @@ def spread(p: dict[str, Any]) -> str:
     return f"mean {p['mean']:,.0f}, 50% [{p['lo50']:,.0f}, {p['hi50']:,.0f}], 90% [{p['lo90']:,.0f}, {p['hi90']:,.0f}]"
 
 
-def continual_text(summary: dict[str, Any]) -> str:
+def continual_text(summary: ContinualSummary) -> str:
     """A continual run's result: its order, each task's attempts, its phases, its totals, its
     prediction and what its measurements needed."""
-    t, rule, seed = summary["totals"], summary["rule"], summary["seed"]
-    order = summary["order"]
-    lines = [f"continual ({rule}, seed {seed}) learned {len(order)} tasks: " + " -> ".join(order)]
-    for task, info in summary["per_task"].items():
-        tries = ", ".join(f"{a['base']}:{a['outcome']}@{a['env_steps']:,}" for a in info["attempts"])
-        if info["base"] == "library":
-            tries = f"skill {info['skill']} of {(info.get('source') or {}).get('library', '?')}"
-        lines.append(f"  {task:<26} from {info['base']:<26} {tries}")
-    phases = summary.get("phases", [])
-    for p in phases if len(phases) > 1 or t.get("library_tasks") else []:
-        held = f", {len(p['held'])} held at the start" if p["held"] else ""
+    t, order = summary.totals, summary.order
+    lines = [f"continual ({summary.rule}, seed {summary.seed}) learned {len(order)} tasks: " + " -> ".join(order)]
+    for task, info in summary.per_task.items():
+        tries = ", ".join(f"{a.base}:{a.outcome}@{a.env_steps:,}" for a in info.attempts)
+        if info.base == "library":
+            tries = f"skill {info.skill} of {(info.source or {}).get('library', '?')}"
+        lines.append(f"  {task:<26} from {info.base:<26} {tries}")
+    phases = summary.phases
+    for p in phases if len(phases) > 1 or t.library_tasks else []:
+        held = f", {len(p.held)} held at the start" if p.held else ""
         lines.append(
-            f"  phase {p['phase']}: {len(p['tasks'])} new task(s) ({', '.join(p['tasks']) or 'none'}){held}; "
-            f"{p['env_steps']:,} env steps (predicted {p['predicted']:,.0f}), {p['attempts']} attempt(s)"
+            f"  phase {p.phase}: {len(p.tasks)} new task(s) ({', '.join(p.tasks) or 'none'}){held}; "
+            f"{p.env_steps:,} env steps (predicted {p.predicted:,.0f}), {p.attempts} attempt(s)"
         )
     lines.append(
-        f"total env steps {t['env_steps']:,} (predicted {t['predicted']:,.0f}, all from scratch "
-        f"{t['scratch']:,.0f}); rejections {t['rejections']}"
+        f"total env steps {t.env_steps:,} (predicted {t.predicted:,.0f}, all from scratch "
+        f"{t.scratch:,.0f}); rejections {t.rejections}"
     )
-    if p := summary.get("prediction"):
-        where = "inside" if p["lo90"] <= t["env_steps"] <= p["hi90"] else "outside"
+    if p := summary.prediction:
+        where = "inside" if p["lo90"] <= t.env_steps <= p["hi90"] else "outside"
         draws = f"{p['draws']:.0f} simulated runs"
         lines.append(f"predictive distribution ({draws}): {spread(p)}; the total is {where} the 90%")
-    if summary.get("costs"):
-        lines.append(measured_text(summary["costs"]))
+    if summary.costs:
+        lines.append(measured_text(summary.costs))
     return "\n".join(lines)
 
 
