@@ -27,13 +27,16 @@ EXP="store=$STORE logger=disabled ${EXTRA:-}" SEEDS=1,2,3,4 CONTINUAL_JOBS=1 \
   LAUNCH="hydra/launcher=local hydra.launcher.n_jobs=${JOBS:-2}" bash experiments/stages.sh continual
 EXP="store=$STORE logger=disabled" bash experiments/stages.sh report > /dev/null
 $PY - "$STORE" <<'EOF'
-import json, sys
+import sys
 from pathlib import Path
 
+from skill_builder.store.layout import continual_dirs
+from skill_builder.store.summary import read_summary
+
 ratios = []
-for path in sorted(Path(sys.argv[1]).glob("continual/optimal/seed*/summary.json")):
-    t = json.loads(path.read_text())["totals"]
-    ratios.append(t["env_steps"] / t["predicted"])
+for folder in continual_dirs(Path(sys.argv[1]), "optimal"):
+    t = read_summary(folder).totals
+    ratios.append(t.env_steps / t.predicted)
     print(f"{path.parent.name}: actual {t['env_steps']:,} predicted {t['predicted']:,.0f} "
           f"actual/predicted {ratios[-1]:.2f} rejections {t['rejections']} failed attempts {t['failed_attempts']}")
 print(f"mean actual/predicted over {len(ratios)} seeds: {sum(ratios) / len(ratios):.2f}")

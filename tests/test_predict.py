@@ -150,9 +150,9 @@ def test_planner_simulated_starts_the_continual_run_on_the_cheapest_tree(tmp_pat
     from hydra import compose, initialize_config_dir
 
     from skill_builder.config import CONF_DIR, register
-    from skill_builder.learn.continual import Start
     from skill_builder.learn.jobs import Settings
     from skill_builder.learn.planning import ContinualPlan, PlanOptions, record_weights
+    from skill_builder.learn.start import Start
     from skill_builder.store.layout import run_dir
     from skill_builder.store.records import planning_records, write_record
 

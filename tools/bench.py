@@ -684,6 +684,7 @@ def run_profile(task: str, steps: int) -> None:
 def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
     """Time the quickstart demo (`python -m skill_builder`) in an empty store; write `demo.json`."""
     from skill_builder.env.tasks import SCRATCH
+    from skill_builder.store.layout import load_summaries
     from skill_builder.store.records import OUTRUN, load_records
 
     load_start = os.getloadavg()
@@ -695,8 +696,7 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             sys.exit(f"the demo failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
-        summaries = [json.loads(p.read_text()) for p in Path(tmp, "store").glob("continual/*/seed*/summary.json")]
-        totals = summaries[0]["totals"] if summaries else {}
+        summaries = load_summaries(Path(tmp, "store"))
         records, _ = load_records(Path(tmp, "store"))
         runs = len(records)
         transfers = [r for r in records if r.base not in (SCRATCH, r.task)]
@@ -711,8 +711,8 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         "transfer_runs": len(transfers),
         "transfer_env_steps": sum(r.env_steps for r in transfers),
         "transfers_outrun": outrun,
-        "continual_env_steps": totals.get("env_steps"),
-        "continual_order": summaries[0]["order"] if summaries else None,
+        "continual_env_steps": summaries[0].totals.env_steps if summaries else None,
+        "continual_order": summaries[0].order if summaries else None,
     }
     path = out.with_name("demo.json")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -721,7 +721,7 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
     print(
         f"demo from an empty store: {wall / 60:.1f} min ({runs} matrix runs; {len(transfers)} transfers, "
         f"{report['transfer_env_steps']:,} env steps, {outrun} stopped by a race; continual run "
-        f"{totals.get('env_steps', 0):,} env steps); wrote {path}"
+        f"{report['continual_env_steps'] or 0:,} env steps); wrote {path}"
     )
     return report
 

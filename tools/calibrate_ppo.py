@@ -38,8 +38,8 @@ if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
-from skill_builder.learn.jobs import Settings, run_jobs, run_scratch  # noqa: E402
-from skill_builder.learn.progress import DEFAULT_RATE, Progress  # noqa: E402
+from skill_builder.learn.dispatch import Dispatcher, RunKey, Want  # noqa: E402
+from skill_builder.learn.jobs import Settings  # noqa: E402
 from skill_builder.store.layout import run_dir, run_dirs, scratch_dirs  # noqa: E402
 from skill_builder.store.records import MISSING, PAUSED, RunRecord, read_curve, read_record, short_of, status  # noqa: E402
 
@@ -145,30 +145,26 @@ def ladder(all_settings: dict[str, Settings], rungs: tuple[int, ...], seeds: int
     return out
 
 
-def _state(settings: Settings, task: str, seed: int, steps: int) -> str:
-    """'done' (reached the threshold, or ran to `steps` or the budget), or 'todo'."""
-    return "todo" if short_of(run_dir(settings.store, SCRATCH, task, seed), steps) else "done"
-
-
 def _done(settings: Settings, rung: Rung) -> bool:
-    return all(_state(settings, t, s, rung.steps) == "done" for t in settings.tasks for s in rung.seeds)
+    """Every run of the rung reached the threshold, or ran to the rung's steps or its budget."""
+    return not any(
+        short_of(run_dir(settings.store, SCRATCH, t, s), rung.steps) for t in settings.tasks for s in rung.seeds
+    )
 
 
 def run_rung(all_settings: dict[str, Settings], rung: Rung, jobs: int) -> None:
     """Every missing or paused run of the rung, `jobs` at a time (seed-major, presets interleaved)."""
-    calls = []
-    for seed in rung.seeds:
-        for task in next(iter(all_settings.values())).tasks:
-            for preset in rung.presets:
-                settings = replace(all_settings[preset], pause_at=rung.steps)
-                if _state(settings, task, seed, rung.steps) == "todo":
-                    calls.append((run_scratch, (settings, task, seed)))
-    total = len(rung.presets) * len(rung.seeds) * len(next(iter(all_settings.values())).tasks)
-    print(f"rung {rung.steps:,} steps: {len(calls)} runs to go ({', '.join(rung.presets)}; seeds {rung.seeds})")
-    progress = Progress(
-        f"rung {rung.steps:,}", len(calls), total - len(calls), rung.steps, (DEFAULT_RATE, "assumed"), jobs
-    )
-    run_jobs(calls, jobs, progress)
+    tasks = next(iter(all_settings.values())).tasks
+    wants = [
+        Want(RunKey(SCRATCH, task, seed), rung.steps, all_settings[preset])
+        for seed in rung.seeds
+        for task in tasks
+        for preset in rung.presets
+    ]
+    dispatcher = Dispatcher(all_settings[rung.presets[0]], jobs=jobs)
+    todo = len(dispatcher.todo(wants))
+    print(f"rung {rung.steps:,} steps: {todo} runs to go ({', '.join(rung.presets)}; seeds {rung.seeds})")
+    dispatcher.run(wants, stage=f"rung {rung.steps:,}", max_steps=rung.steps)
 
 
 def _row(preset: str, settings: Settings, task: str, rs: list[RunRecord]) -> dict[str, Any]:

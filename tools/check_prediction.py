@@ -49,7 +49,7 @@ def main() -> None:
     args = parser.parse_args()
     records, _ = load_records(args.store)
     summaries = load_summaries(args.store, args.rule)
-    tasks = list(summaries[0]["tasks"])
+    tasks = list(summaries[0].tasks)
     budget = max(r.config.get("budget", {}).get("max_steps", 0) for r in records)
     weights = fill_scratch(edge_costs(records, tasks, "expected"), budget)
     model = Model(records, tasks, args.prior_strength)
@@ -61,9 +61,9 @@ def main() -> None:
     )
     runs = args.runs if args.runs is not None else [args.store, args.store / "out_of_sample"]
     summaries = [s for store in runs if store.exists() for s in load_summaries(store, args.rule)]
-    totals = {s["seed"]: s["totals"]["env_steps"] for s in summaries}
-    planned = {s["seed"]: s["totals"].get("predicted") for s in summaries}
-    unfinished = sorted(s["seed"] for s in summaries if s["totals"].get("all_reached") is False)
+    totals = {s.seed: s.totals.env_steps for s in summaries}
+    planned = {s.seed: s.totals.predicted for s in summaries}
+    unfinished = sorted(s.seed for s in summaries if s.totals.all_reached is False)
     scratch_seeds = {r.seed for r in records if r.base == SCRATCH}
     groups = {
         "in-sample": [s for s in totals if s in args.in_sample],
@@ -111,11 +111,11 @@ def _attempts(summaries: list[dict]) -> str:
     """Every transfer attempt of these continual runs, counted by edge and outcome."""
     counts: dict[str, dict[str, int]] = {}
     for s in summaries:
-        for task, info in s["per_task"].items():
-            for a in info["attempts"]:
-                if a["base"] not in (SCRATCH, "library"):
+        for task, info in s.per_task.items():
+            for a in info.attempts:
+                if a.base not in (SCRATCH, "library"):
                     edge = counts.setdefault(f"{a['base']} -> {task}", {})
-                    edge[a["outcome"]] = edge.get(a["outcome"], 0) + 1
+                    edge[a.outcome] = edge.get(a.outcome, 0) + 1
     return "; ".join(f"{e}: " + ", ".join(f"{n} {o}" for o, n in sorted(c.items())) for e, c in sorted(counts.items()))
 
 

@@ -20,9 +20,9 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
-from skill_builder.store.files import read_json  # noqa: E402
 from skill_builder.store.layout import continual_dirs, run_dirs  # noqa: E402
 from skill_builder.store.records import read_curve, read_record  # noqa: E402
+from skill_builder.store.summary import ContinualSummary, read_summary  # noqa: E402
 
 RECORD_FIELDS = ("outcome", "cost", "env_steps", "threshold_steps", "config_hash")
 CURVE_COLUMNS = ["env_steps", "episodes", "success_rate", "mean_return"]
@@ -41,23 +41,18 @@ def runs(store: Path) -> dict[str, Any]:
     return out
 
 
-def _attempts(summary: dict[str, Any]) -> dict[str, list[tuple[Any, ...]]]:
-    return {
-        task: [(a["base"], a["outcome"], a["env_steps"]) for a in info["attempts"]]
-        for task, info in summary["per_task"].items()
-    }
+def _attempts(summary: ContinualSummary) -> dict[str, list[tuple[Any, ...]]]:
+    return {task: [(a.base, a.outcome, a.env_steps) for a in info.attempts] for task, info in summary.per_task.items()}
 
 
 def continual(store: Path) -> dict[str, Any]:
     """Continual run folder (relative to the store) -> what it planned, tried and spent."""
     out = {}
     for folder in continual_dirs(store):
-        s = read_json(folder / "summary.json")
-        plan = {k: s["curriculum"].get(k) for k in ("parent", "order", "predicted_cost")}
-        replans = [
-            (r.get("removed", r.get("base_not_reached")), r["curriculum"]["parent"]) for r in s.get("replans", [])
-        ]
-        totals = {k: s["totals"].get(k, 0) for k in ("env_steps", "attempts", "rejections")}
+        s = read_summary(folder)
+        plan = {k: s.curriculum.get(k) for k in ("parent", "order", "predicted_cost")}
+        replans = [(r.get("removed", r.get("base_not_reached")), r["curriculum"]["parent"]) for r in s.replans]
+        totals = {k: getattr(s.totals, k) or 0 for k in ("env_steps", "attempts", "rejections")}
         out[str(folder.relative_to(store))] = {
             "curriculum": plan,
             "replans": replans,

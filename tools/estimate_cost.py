@@ -62,7 +62,7 @@ def shares(store: Path) -> dict[str, float]:
         raise SystemExit(f"no run records in {store}")
     budget = max(r.config.get("budget", {}).get("max_steps", 0) for r in records)
     summaries = load_summaries(store)
-    per_task = [s["totals"]["env_steps"] / budget / len(s["tasks"]) for s in summaries if s.get("tasks")]
+    per_task = [s.totals.env_steps / budget / len(s.tasks) for s in summaries if s.tasks]
     return {
         "budget": float(budget),
         "scratch": float(np.mean([r.env_steps / budget for r in records if r.base == SCRATCH])),
@@ -78,9 +78,7 @@ def ratios(store: Path) -> dict[str, float]:
     records, _ = load_records(store)
     scratch = scratch_costs(records)
     transfers = [r.env_steps / scratch[r.task] for r in records if r.base != SCRATCH and r.task in scratch]
-    continual = [
-        s["totals"]["env_steps"] / float(scratch[s["tasks"]].sum()) for s in load_summaries(store) if s.get("tasks")
-    ]
+    continual = [s.totals.env_steps / float(scratch[s.tasks].sum()) for s in load_summaries(store) if s.tasks]
     return {"transfer": float(np.mean(transfers)), "continual": float(np.mean(continual)) if continual else 1.0}
 
 

@@ -28,7 +28,7 @@ from skill_builder.analysis.metrics import paired_interval
 from skill_builder.config import TransferConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.jobs import scratch_curve, scratch_seeds
-from skill_builder.rl.rejection import ExpectedCostRule, RejectionRule, replay
+from skill_builder.rl.rejection import make_rule, replay
 from skill_builder.store.layout import RECORD, continual_dirs, has_record, run_dirs, scratch_dirs
 from skill_builder.store.records import RunRecord, read_curve, read_record
 
@@ -104,11 +104,7 @@ def decide(t: Transfer, rule: str, patience: int, cache: dict) -> int | None:
         cache[key] = (scratch_curve(t.store, r.task), scratch_seeds(t.store, r.task, r.threshold))
     reference, seeds = cache[key]
     offset, window = int(budget["rejection_offset"]), int(budget["success_window"])
-    if rule == "paper":
-        defaults = TransferConfig()
-        checker = RejectionRule(reference, offset, window, defaults.rejection_margin, patience)
-    else:
-        checker = ExpectedCostRule(seeds, offset, patience)
+    checker = make_rule(rule, reference, seeds, offset, window, TransferConfig().rejection_margin, patience)
     end = r.cost if r.cost is not None else r.env_steps
     return replay(checker, t.curve[t.curve["env_steps"] <= end]).rejected_at
 

@@ -21,12 +21,12 @@ from omegaconf import OmegaConf
 
 from skill_builder.config import EvalConfig, RaceConfig
 from skill_builder.errors import UserError
-from skill_builder.learn.continual import Start, evaluation_seed, resolve_start
 from skill_builder.learn.dispatch import Dispatcher, Tracking
 from skill_builder.learn.jobs import Settings
 from skill_builder.learn.library import ensure_missing_costs, planning_costs, race_missing_costs
 from skill_builder.learn.matrix import ensure_matrix
 from skill_builder.learn.race import ensure_race
+from skill_builder.learn.start import Start, resolve_start
 from skill_builder.plan.costs import edge_costs, fill_scratch, read_matrix
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.plan.predict import Model
@@ -35,6 +35,13 @@ from skill_builder.store.machine import machine_types
 from skill_builder.store.records import RunRecord, planning_records
 
 log = logging.getLogger(__name__)
+
+EVALUATION_OFFSET = 10_000  # a skill's re-evaluation draws from seed + this: episodes no run trained on
+
+
+def evaluation_seed(seed: int) -> int:
+    """The seed a continual run of seed `seed` re-evaluates its skills with."""
+    return seed + EVALUATION_OFFSET
 
 
 @dataclass(frozen=True)

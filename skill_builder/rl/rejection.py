@@ -236,6 +236,22 @@ class ExpectedCostRule:
 Rule = RejectionRule | ExpectedCostRule
 
 
+def make_rule(
+    name: str,
+    reference: Reference | None,
+    seeds: ScratchSeeds | None,
+    offset: int,
+    window: int,
+    margin: float,
+    patience: int,
+) -> Rule:
+    """The rejection rule `name` (`transfer.rejection_rule`): `paper` on the target's scratch
+    `reference` (its margin and success window), `expected` on its scratch `seeds`."""
+    if name == "expected":
+        return ExpectedCostRule(seeds, offset, patience)
+    return RejectionRule(reference, offset, window, margin, patience)
+
+
 def replay(rule: Rule, curve: pd.DataFrame) -> Rule:
     """Run `rule` over a recorded transfer curve (its rows as the checks); for choosing settings
     on committed records without training."""

@@ -41,7 +41,7 @@ from skill_builder.rl.callbacks import (
     StopTrainingOnSuccessRate,
     at_least,
 )
-from skill_builder.rl.rejection import ExpectedCostRule, Reference, RejectionRule, Rule, ScratchSeeds
+from skill_builder.rl.rejection import Reference, Rule, ScratchSeeds, make_rule
 from skill_builder.rl.skill_models import clone_into
 from skill_builder.store.files import write_atomic
 from skill_builder.store.layout import has_record, run_lock
@@ -493,10 +493,9 @@ def _rejection_rule(spec: RunSpec) -> Rule | None:
             f"transfer {spec.base} -> {spec.task} has rejection on but no scratch records of its target "
             "to compare with; train them first, or set transfer.rejection=false"
         )
-    if tr.rejection_rule == "expected":
-        return ExpectedCostRule(spec.scratch_seeds, budget.rejection_offset, tr.rejection_patience)
     offset, window = budget.rejection_offset, budget.success_window
-    return RejectionRule(spec.scratch_reference, offset, window, tr.rejection_margin, tr.rejection_patience)
+    reference, seeds = spec.scratch_reference, spec.scratch_seeds
+    return make_rule(tr.rejection_rule, reference, seeds, offset, window, tr.rejection_margin, tr.rejection_patience)
 
 
 def _record(
