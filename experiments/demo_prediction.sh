@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Does the matrix predict what the continual learner pays? The demo's continual learner (optimal
 # curriculum, demo tasks and budget) for seeds 0-4, planned on a matrix with 3 base seeds per
-# edge (matrix_seeds=[0,1,2], the default), then each seed's actual / predicted total.
+# edge (matrix_seeds=[0,1,2], the full matrix), then each seed's actual / predicted total.
 # Resumable: rerun the same command. SEED_STORE=PATH copies the scratch runs (and their skills)
 # of another store with the same settings first, so they are not trained again.
 #   bash experiments/demo_prediction.sh            (EXTRA="key=value ..." adds overrides)
@@ -21,9 +21,11 @@ fi
 # experiments/stages.sh with the demo's own curriculum (RULES empty): the matrix first (jobs
 # processes, inside the first continual run), then the other four continual runs two at a time
 export RULES=
-EXP="store=$STORE logger=disabled ${EXTRA:-}" SEEDS=0 CONTINUAL_JOBS=${JOBS:-2} LAUNCH= \
+# the schedule and seeds its committed runs were made with (the defaults are now auto and [0, 1])
+EXTRA="matrix_schedule=full matrix_seeds=[0,1,2] ${EXTRA:-}"
+EXP="store=$STORE logger=disabled $EXTRA" SEEDS=0 CONTINUAL_JOBS=${JOBS:-2} LAUNCH= \
   bash experiments/stages.sh continual
-EXP="store=$STORE logger=disabled ${EXTRA:-}" SEEDS=1,2,3,4 CONTINUAL_JOBS=1 \
+EXP="store=$STORE logger=disabled $EXTRA" SEEDS=1,2,3,4 CONTINUAL_JOBS=1 \
   LAUNCH="hydra/launcher=local hydra.launcher.n_jobs=${JOBS:-2}" bash experiments/stages.sh continual
 EXP="store=$STORE logger=disabled" bash experiments/stages.sh report > /dev/null
 $PY - "$STORE" <<'EOF'

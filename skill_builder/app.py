@@ -15,7 +15,7 @@ import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from skill_builder.analysis.console import continual_text, matrix_text, spread
+from skill_builder.analysis.console import continual_text, matrix_text, spread, versus_scratch_text
 from skill_builder.analysis.figures import continual_figures, plot_trees
 from skill_builder.analysis.report import build_report
 from skill_builder.config import CONF_DIR, register, to_container
@@ -194,6 +194,8 @@ def mode_continual(cfg: DictConfig) -> None:
     group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
     summary, figures = _tracked(cfg, f"continual:{plan.rule}:s{plan.seed}", ["continual", plan.rule], job, group)
     print(continual_text(summary))
+    if (line := versus_scratch_text(summary, load_records(Path(cfg.store))[0])) is not None:
+        print(line)
     print(f"summary: {plan.root / 'summary.json'}\nfigures: {', '.join(str(p) for p in figures)}")
     if sweep_group() is not None:
         # the jobs of a multirun would rebuild (and race to write) the same report: once, after it

@@ -80,8 +80,16 @@ class Planner(StrEnum):
 class MatrixSchedule(StrEnum):
     """How a missing matrix is measured (see Config.matrix_schedule)."""
 
-    full = auto()
-    race = auto()
+    auto = "auto"  # a value, not enum.auto(): the member's name would shadow it below
+    full = "full"
+    race = "race"
+
+    def for_rule(self, rule: str) -> MatrixSchedule:
+        """The schedule a rule runs under: `auto` is the race for `optimal` (it measures what the
+        optimal tree needs) and the full matrix for the rules that need every edge."""
+        if self is not MatrixSchedule.auto:
+            return self
+        return MatrixSchedule.race if rule == "optimal" else MatrixSchedule.full
 
 
 class ExtraSeeds(StrEnum):
@@ -372,13 +380,15 @@ class Config:
     )
     library_strict: bool = True  # false: skip a library skill that cannot be used, with a warning
     # seeds of the runs a missing matrix needs: transfer seed k clones the seed-k scratch skill, so
-    # every edge is measured from several base skills (one seed per edge overfits the plan)
+    # an edge can be measured from several base skills (one seed per edge overfits the plan); two,
+    # so the demo's scratch runs fit its few minutes (the studies set their own, docs/demo.md)
     matrix_seeds: list[int] = field(
-        default_factory=lambda: [0, 1, 2], metadata=checks(NON_EMPTY, Distinct(), Each(at_least(0)))
+        default_factory=lambda: [0, 1], metadata=checks(NON_EMPTY, Distinct(), Each(at_least(0)))
     )
     # how a missing matrix is measured: full (every ordered pair, every seed) | race (only what
-    # the optimal curriculum needs: a race per target; `race.*`)
-    matrix_schedule: MatrixSchedule = MatrixSchedule.full
+    # the optimal curriculum needs: a race per target; `race.*`) | auto (the race for optimal,
+    # the full matrix for the rules that need every edge)
+    matrix_schedule: MatrixSchedule = MatrixSchedule.auto
     race: RaceConfig = field(default_factory=RaceConfig)
     force: bool = False
     jobs: int = checked(1, at_least(1))  # parallel processes for the scratch and transfer runs a missing matrix needs

@@ -29,6 +29,7 @@ TINY = [
     "transfer.warmup_max_epochs=30",
     "transfer.allow_failed_base=true",
     "matrix_seeds=[0]",
+    "matrix_schedule=full",  # the full matrix's path; the race's tests ask for it
     "report_after=false",  # the store report after a continual run: tests/test_library.py checks it once
     "curriculum.draws=100",  # a continual run's predictive distribution: 100 simulated runs, not 1,000
 ]

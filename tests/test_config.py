@@ -141,3 +141,20 @@ def test_a_bad_value_names_its_key_and_what_is_allowed() -> None:
             check_values(_compose([override]))
         assert str(refused.value) == message
     check_values(_compose(["race.extra_steps=null", "transfer.learning_rate=null"]))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "schedule"),
+    [
+        ([], "race"),  # the default rule, optimal: only what its tree needs
+        (["curriculum=random"], "full"),  # the rules that need every edge get the full matrix
+        (["curriculum=pessimal"], "full"),
+        (["matrix_schedule=full"], "full"),  # an explicit schedule is kept
+        (["curriculum=scratch", "matrix_schedule=race"], "race"),
+        (["experiment=study_v2"], "full"),  # the studies keep the schedule their runs were made with
+    ],
+)
+def test_the_auto_schedule_races_for_optimal_and_measures_every_edge_for_the_others(overrides, schedule) -> None:
+    from skill_builder.learn.planning import PlanOptions
+
+    assert PlanOptions.from_cfg(_compose(overrides)).schedule == schedule

@@ -7,6 +7,9 @@ from typing import Any
 
 import pandas as pd
 
+from skill_builder.env.tasks import SCRATCH
+from skill_builder.plan.costs import sample
+from skill_builder.store.records import RunRecord
 from skill_builder.store.summary import ContinualSummary
 
 
@@ -86,4 +89,28 @@ def measured_text(info: dict[str, Any]) -> str:
         f"{info['scratch_runs']} scratch runs, against {info['transfer_runs_full']} and {info['scratch_runs_full']} "
         f"for the full matrix: {info['transfer_runs_saved']} transfer runs saved "
         f"({info['already_recorded']} of the needed ones were recorded already)"
+    )
+
+
+def versus_scratch_text(summary: ContinualSummary, records: list[RunRecord]) -> str | None:
+    """The run against learning every task from scratch on the same seed (the store's scratch
+    runs of that seed, which the scratch rule's run reuses step for step), and what the runs the
+    store measured for its task set cost; None when a task lacks that seed's scratch run."""
+    tasks, seed = set(summary.tasks), summary.seed
+    scratch = {r.task: r for r in records if r.base == SCRATCH and r.seed == seed and r.task in tasks}
+    if set(scratch) != tasks:
+        return None
+    samples = [sample(r, summary.threshold) for r in scratch.values()]
+    if any(s is None for s in samples):
+        return None
+    alone = sum(s.steps for s in samples)
+    paid = summary.totals.env_steps
+    measured = [r for r in records if r.task in tasks and r.base.split("@")[0] in tasks | {SCRATCH}]
+    runs = {
+        kind: [r for r in measured if (r.base == SCRATCH) == (kind == "scratch")] for kind in ("scratch", "transfer")
+    }
+    cost = ", ".join(f"{len(rs)} {kind} runs ({sum(r.env_steps for r in rs):,} env steps)" for kind, rs in runs.items())
+    return (
+        f"{summary.rule} against scratch on seed {seed}: {paid:,} env steps against {alone:,.0f} for learning every "
+        f"task from scratch ({paid / alone:.2f}x); the measurements of the store it planned on: {cost}"
     )

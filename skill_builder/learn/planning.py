@@ -19,7 +19,7 @@ from typing import Any
 import pandas as pd
 from omegaconf import OmegaConf
 
-from skill_builder.config import EvalConfig, RaceConfig
+from skill_builder.config import EvalConfig, MatrixSchedule, RaceConfig
 from skill_builder.errors import UserError
 from skill_builder.learn.dispatch import Dispatcher, Tracking
 from skill_builder.learn.jobs import Settings
@@ -74,7 +74,7 @@ class PlanOptions:
             prior_strength=float(c.prior_strength),
             curriculum_seed=c.seed,
             matrix=Path(cfg.matrix) if cfg.matrix else None,
-            schedule=str(cfg.matrix_schedule),
+            schedule=str(MatrixSchedule(cfg.matrix_schedule).for_rule(c.rule)),
             race=OmegaConf.to_object(cfg.race),
             matrix_seeds=tuple(cfg.matrix_seeds),
             library=cfg.library,

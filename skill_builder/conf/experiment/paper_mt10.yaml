@@ -8,6 +8,7 @@ defaults:
 
 store: ${sb_root:}/results/paper_mt10
 matrix_seeds: [0, 1, 2]
+matrix_schedule: full  # the paper's full matrix (matrix_schedule=race: only what the optimal tree needs)
 transfer:
   cap: scratch  # an edge dearer than learning the target from scratch stops there
   cap_factor: 1.0

@@ -11,6 +11,7 @@ defaults:
 
 store: ${outputs}/pipeline_tiny
 matrix_seeds: [0]
+matrix_schedule: full  # the schedule its runs were measured with (the default is auto)
 budget:
   threshold: 0.5
   success_window: 2

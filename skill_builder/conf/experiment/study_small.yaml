@@ -6,6 +6,8 @@ defaults:
   - override /ppo: default
 
 store: ${sb_root:}/results/study_small
+matrix_seeds: [0, 1, 2]  # its scratch seeds (the default is 2); its continual runs plan on a matrix file
+matrix_schedule: full
 logger:
   group: study_small
 evaluation:

@@ -10,6 +10,7 @@ defaults:
 
 store: ${sb_root:}/results/study_v2
 matrix_seeds: [0, 1, 2]
+matrix_schedule: full  # the schedule its runs were measured with (the default is auto)
 transfer:
   cap: scratch
   cap_factor: 1.0
