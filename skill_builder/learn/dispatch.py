@@ -135,7 +135,9 @@ class Dispatcher:
 
     def todo(self, wants: list[Want]) -> list[Want]:
         """The wants still to train: short of their stop point (all of them with `force`)."""
-        return [w for w in wants if self.settings.force or short_of(w.key.folder(self._settings_of(w)), w.pause_at)]
+        return [
+            w for w in wants if self.settings.force or short_of(w.key.folder(w.settings or self.settings), w.pause_at)
+        ]
 
     def progress(
         self, todo: int, reused: int, transfers: bool, stage: str | None = None, max_steps: int | None = None
