@@ -194,8 +194,6 @@ def mode_continual(cfg: DictConfig) -> None:
     group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
     summary, figures = _tracked(cfg, f"continual:{plan.rule}:s{plan.seed}", ["continual", plan.rule], job, group)
     print(continual_text(summary))
-    if (line := versus_scratch_text(summary, load_records(Path(cfg.store))[0])) is not None:
-        print(line)
     print(f"summary: {plan.root / 'summary.json'}\nfigures: {', '.join(str(p) for p in figures)}")
     if sweep_group() is not None:
         # the jobs of a multirun would rebuild (and race to write) the same report: once, after it
@@ -206,6 +204,8 @@ def mode_continual(cfg: DictConfig) -> None:
             tasks = [t for t in tasks if scratch_dirs(Path(cfg.store), t)] or tasks
         report = _report(cfg, Path(cfg.store) / "report", tasks)
         print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
+    if (lines := versus_scratch_text(summary, load_records(Path(cfg.store))[0])) is not None:
+        print(lines)
 
 
 def _print_start(plan: Any) -> None:
