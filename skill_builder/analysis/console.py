@@ -106,11 +106,14 @@ def versus_scratch_text(summary: ContinualSummary, records: list[RunRecord]) -> 
     alone = sum(s.steps for s in samples)
     paid = summary.totals.env_steps
     measured = [r for r in records if r.task in tasks and r.base.split("@")[0] in tasks | {SCRATCH}]
-    runs = {
-        kind: [r for r in measured if (r.base == SCRATCH) == (kind == "scratch")] for kind in ("scratch", "transfer")
-    }
-    cost = ", ".join(f"{len(rs)} {kind} runs ({sum(r.env_steps for r in rs):,} env steps)" for kind, rs in runs.items())
+    scratch_runs = [r for r in measured if r.base == SCRATCH]
+    transfers = [r for r in measured if r.base != SCRATCH]
+    cost = " and ".join(
+        f"{len(rs)} {kind} runs ({sum(r.env_steps for r in rs):,} env steps)"
+        for kind, rs in (("scratch", scratch_runs), ("transfer", transfers))
+    )
     return (
-        f"{summary.rule} against scratch on seed {seed}: {paid:,} env steps against {alone:,.0f} for learning every "
-        f"task from scratch ({paid / alone:.2f}x); the measurements of the store it planned on: {cost}"
+        f"{summary.rule} against learning every task from scratch, seed {seed}: {paid:,} env steps against "
+        f"{alone:,.0f} ({paid / alone:.2f}x)\nthe store's measurements of these tasks, which the plan was made "
+        f"on: {cost}, {sum(r.env_steps for r in measured):,} env steps in all"
     )
