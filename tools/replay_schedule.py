@@ -33,16 +33,13 @@ from skill_builder.plan.curriculum import Curriculum, plan  # noqa: E402
 from skill_builder.plan.race import (  # noqa: E402
     Halving,
     SeedRule,
-    Signal,
-    curve_signal,
     full_spent,
-    mean_signal,
     rank_correlation,
+    recorded_signals,
     run_race,
     tree_confidence,
 )
-from skill_builder.store.layout import run_dir, scratch_dirs  # noqa: E402
-from skill_builder.store.records import RunRecord, load_records, read_curve  # noqa: E402
+from skill_builder.store.records import RunRecord, load_records  # noqa: E402
 
 STORES = [
     "results/study_v2",
@@ -66,25 +63,6 @@ def optimal(records: list[RunRecord], tasks: list[str]) -> Curriculum:
 def total_on(tree: Curriculum, full: object) -> float:
     """A tree's expected total on the full matrix's weights."""
     return float(sum(full.at[base, target] for target, base in tree.parent.items()))
-
-
-def store_signals(store: Path) -> tuple[Signal, object]:
-    """The halving's signals from the recorded curves (plan.race.curve_signal and mean_signal):
-    an arm's at the given env steps, and learning the target from scratch (its scratch seeds)."""
-    curves: dict[Path, object] = {}
-
-    def curve(folder: Path) -> object:
-        if folder not in curves:
-            curves[folder] = read_curve(folder)
-        return curves[folder]
-
-    def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
-        return curve_signal(curve(run_dir(store, record.base, record.task, record.seed)), steps)
-
-    def scratch(task: str, steps: int) -> tuple[float, ...]:
-        return mean_signal([curve(d) for d in scratch_dirs(store, task)], steps)
-
-    return signal, scratch
 
 
 Setting = tuple[int | None, float, int, bool, float | None]
@@ -117,7 +95,7 @@ def replay_store(store: Path, grid: list[Setting]) -> list[dict[str, object]]:
     def tree_edges(recs: list[RunRecord]) -> list[tuple[str, str]]:
         return [(b, t) for t, b in optimal(recs, tasks).parent.items() if b != SCRATCH]
 
-    signal, scratch = store_signals(store)
+    signal, scratch = recorded_signals(store)
     rows = []
     for seeds, margin, first, vs_scratch, gain in grid:
         halving = Halving(signal, first, scratch=scratch if vs_scratch else None) if first else None

@@ -25,6 +25,7 @@ import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,8 @@ import pandas as pd
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.curriculum import Curriculum, plan_checked, validate_matrix
 from skill_builder.plan.predict import Model
-from skill_builder.store.records import OUTRUN, RunRecord
+from skill_builder.store.layout import run_dir, scratch_dirs
+from skill_builder.store.records import OUTRUN, RunRecord, read_curve
 
 
 def spent_at(record: RunRecord) -> int:
@@ -61,6 +63,25 @@ def mean_signal(curves: Sequence[pd.DataFrame], steps: int) -> tuple[float, floa
     if not points:
         return NO_SIGNAL
     return float(sum(p[0] for p in points) / len(points)), float(sum(p[1] for p in points) / len(points))
+
+
+def recorded_signals(store: Path) -> tuple[Signal, Callable[[str, int], tuple[float, ...]]]:
+    """The halving's signals from a store's recorded curves (`curve_signal`, `mean_signal`): an
+    arm's at the given env steps, and learning the target from scratch (its scratch seeds)."""
+    curves: dict[Path, pd.DataFrame] = {}
+
+    def curve(folder: Path) -> pd.DataFrame:
+        if folder not in curves:
+            curves[folder] = read_curve(folder)
+        return curves[folder]
+
+    def signal(record: RunRecord, steps: int) -> tuple[float, ...]:
+        return curve_signal(curve(run_dir(store, record.base, record.task, record.seed)), steps)
+
+    def scratch(task: str, steps: int) -> tuple[float, ...]:
+        return mean_signal([curve(d) for d in scratch_dirs(store, task)], steps)
+
+    return signal, scratch
 
 
 @dataclass(frozen=True)
