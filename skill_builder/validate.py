@@ -29,7 +29,7 @@ def validate(cfg: Any) -> None:
     _check_budget(cfg.budget)
     _check_ppo(cfg.ppo, cfg.budget)
     _check_transfer(cfg)
-    _check_curriculum(cfg.curriculum)
+    _check_curriculum(cfg.curriculum, cfg.matrix)
     _check_top_level(cfg)
 
 
@@ -111,12 +111,16 @@ def _check_transfer(cfg: Any) -> None:
     )
 
 
-def _check_curriculum(c: Any) -> None:
-    """The simulated planner needs the optimal rule and a predictive distribution."""
+def _check_curriculum(c: Any, matrix: str | None) -> None:
+    """The simulated planner needs the optimal rule, a predictive distribution and the store's records."""
     _require(
         c.planner == "edmonds" or (c.rule == "optimal" and c.draws > 0),
         f"curriculum.planner=simulated needs curriculum.rule=optimal and curriculum.draws > 0 "
         f"(got rule '{c.rule}', draws {c.draws})",
+    )
+    _require(
+        c.planner == "edmonds" or matrix is None,
+        "curriculum.planner=simulated plans on the store's records, not on matrix=PATH; drop one",
     )
 
 

@@ -53,6 +53,12 @@ CASES = [
         "curriculum.planner=simulated needs curriculum.rule=optimal",
     ),
     (
+        "simulated-planner-on-a-matrix-file",
+        ["mode=continual", "curriculum.planner=simulated", "matrix=some.csv"],
+        "curriculum.planner=simulated plans on the store's records, not on matrix=PATH",
+    ),
+    ("unknown-matrix-schedule", ["mode=plan", "matrix_schedule=half"], "matrix_schedule 'half'; allowed: auto, full"),
+    (
         "unknown-curriculum-rule",
         [*PLAN, "curriculum.rule=best"],
         "unknown curriculum.rule 'best'; allowed: optimal, pessimal",

@@ -40,7 +40,7 @@ EVALUATION_OFFSET = 10_000  # a skill's re-evaluation draws from seed + this: ep
 
 
 def evaluation_seed(seed: int) -> int:
-    """The seed a continual run of seed `seed` re-evaluates its skills with."""
+    """The seed a continual run of seed `seed` re-evaluates its skills with (no run trains on it)."""
     return seed + EVALUATION_OFFSET
 
 
@@ -127,8 +127,6 @@ class ContinualPlan:
     ) -> ContinualPlan:
         """Resolve the start, measure what the weights need (`jobs` runs at a time; the matrix's
         runs are reused, never forced), plan the first tree and predict its total."""
-        if options.planner == "simulated" and options.matrix is not None:
-            raise UserError("curriculum.planner=simulated plans on the store's records, not on matrix=PATH; drop one")
         start = resolve_start(settings, options.rule, seed, options.library, options.library_strict, options.cost_model)
         plan_ = cls(settings, options, seed, start, None)
         if start.done:  # the finished run already covers the task set: nothing to measure
@@ -145,10 +143,6 @@ class ContinualPlan:
     @property
     def plan_seed(self) -> int:
         return self.options.plan_seed(self.seed)
-
-    @property
-    def evaluation_seed(self) -> int:
-        return evaluation_seed(self.seed)
 
     @property
     def root(self) -> Path:
