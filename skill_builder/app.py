@@ -67,8 +67,8 @@ def _tracked(cfg: DictConfig, name: str, tags: list[str], fn: Any, group: str | 
 
 
 def _settings(cfg: DictConfig) -> Any:
-    # the training side (torch, SB3, MuJoCo) loads only in the modes that train: report, plan
-    # and matrix start in a second instead of four
+    # the training side (torch, SB3, MuJoCo) loads only in the modes that need its settings:
+    # report and matrix start in a second instead of four
     from skill_builder.learn.jobs import Settings
 
     return Settings.from_cfg(cfg)
@@ -179,9 +179,11 @@ def mode_continual(cfg: DictConfig) -> None:
     from skill_builder.learn.continual import run_continual
     from skill_builder.learn.planning import ContinualPlan, PlanOptions
 
+    settings, options = _settings(cfg), PlanOptions.from_cfg(cfg)
+    start = ContinualPlan.start_of(settings, options, cfg.seed)
+    _print_start(start, settings.tasks)  # before measuring: what the run holds
     track = {**tracking(cfg), "config": to_container(cfg)}
-    plan = ContinualPlan.build(_settings(cfg), PlanOptions.from_cfg(cfg), cfg.seed, track, int(cfg.jobs))
-    _print_start(plan)
+    plan = ContinualPlan.build(settings, options, cfg.seed, track, int(cfg.jobs), start)
 
     def job(tracker: Tracker) -> Any:
         summary = run_continual(plan, tracker)
@@ -208,9 +210,9 @@ def mode_continual(cfg: DictConfig) -> None:
         print(lines)
 
 
-def _print_start(plan: Any) -> None:
+def _print_start(start: Any, tasks: list[str]) -> None:
     """Say what a continual run starts from: an extended run, or an initial library."""
-    start, new = plan.start, plan.start.todo(plan.settings.tasks)
+    new = start.todo(tasks)
     if start.previous is not None and not start.done:
         print(f"extending a finished run: {', '.join(start.held)} stay learned; new: {', '.join(new)}")
     elif start.library and not start.done:

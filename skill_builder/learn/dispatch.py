@@ -161,7 +161,7 @@ def drop_failed_bases(settings: Settings, keys: list[RunKey]) -> list[RunKey]:
     """`keys` without the transfers from a store base skill that never reached the threshold
     (one warning per base skill), unless `transfer.allow_failed_base`."""
     failed = sorted({(k.base, k.seed) for k in keys if k.kind == "transfer" and not clonable(settings, k.base, k.seed)})
-    for base, seed in failed:
+    for base, seed in sorted({(b, settings.base_seed(s)) for b, s in failed}):
         log.warning("base %s seed %d never reached the threshold: its transfers are not run", base, seed)
     return [k for k in keys if (k.base, k.seed) not in failed or k.kind != "transfer"]
 

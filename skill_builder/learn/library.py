@@ -368,7 +368,7 @@ def ensure_missing_costs(
         "already_recorded": len(needed) - len(todo),
         "ran": len(scratch_todo) + len(todo),
     }
-    dispatcher.run(Want(k) for k in needed)
+    dispatcher.run(Want(k, settings.pause_at) for k in needed)
     return info
 
 

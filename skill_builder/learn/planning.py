@@ -56,9 +56,9 @@ class PlanOptions:
     prior_strength: float = 2.0
     curriculum_seed: int | None = None
     matrix: Path | None = None  # a weight matrix to plan on as it is
-    schedule: str = "full"  # how missing costs are measured: full | race
+    schedule: str = "race"  # how missing costs are measured: full | race (matrix_schedule, resolved)
     race: RaceConfig = field(default_factory=RaceConfig)
-    matrix_seeds: tuple[int, ...] = (0, 1, 2)
+    matrix_seeds: tuple[int, ...] = (0, 1)
     library: str | None = None
     library_strict: bool = True
     evaluation: EvalConfig = field(default_factory=EvalConfig)
@@ -121,13 +121,24 @@ class ContinualPlan:
     first: Curriculum | None = None  # the first tree when the simulated planner chose it
     prediction: dict[str, Any] | None = None  # the predictive distribution of the total
 
+    @staticmethod
+    def start_of(settings: Settings, options: PlanOptions, seed: int) -> Start:
+        """Where the run starts (learn/start.py; reads only)."""
+        return resolve_start(settings, options.rule, seed, options.library, options.library_strict, options.cost_model)
+
     @classmethod
     def build(
-        cls, settings: Settings, options: PlanOptions, seed: int, tracking: Tracking | None = None, jobs: int = 1
+        cls,
+        settings: Settings,
+        options: PlanOptions,
+        seed: int,
+        tracking: Tracking | None = None,
+        jobs: int = 1,
+        start: Start | None = None,
     ) -> ContinualPlan:
-        """Resolve the start, measure what the weights need (`jobs` runs at a time; the matrix's
-        runs are reused, never forced), plan the first tree and predict its total."""
-        start = resolve_start(settings, options.rule, seed, options.library, options.library_strict, options.cost_model)
+        """From the start (default: `start_of`), measure what the weights need (`jobs` runs at a
+        time; the matrix's runs are reused, never forced), plan the first tree and predict its total."""
+        start = start or cls.start_of(settings, options, seed)
         plan_ = cls(settings, options, seed, start, None)
         if start.done:  # the finished run already covers the task set: nothing to measure
             return plan_
