@@ -107,31 +107,30 @@ def replay_store(store: str, rules: list[OnlineRule]) -> list[dict[str, object]]
     records, _ = load_records(path)
     tasks = sorted({r.task for r in records if r.base != SCRATCH})
     signal, _ = recorded_signals(path)
-    seeds = [s for s in sorted({r.seed for r in records}) if seed_runs(records, tasks, s) is not None]
+    by_seed = {s: seed_runs(records, tasks, s) for s in sorted({r.seed for r in records})}
+    by_seed = {s: runs for s, runs in by_seed.items() if runs is not None}
+    scratch = {s: sum(spent_at(runs[(SCRATCH, t)]) for t in tasks) for s, runs in by_seed.items()}
     rows = []
     for rule in rules:
         ratios, transfers, probes = [], 0, 0
-        for s in seeds:
-            runs = seed_runs(records, tasks, s)
+        for s, runs in by_seed.items():
             outcomes = learn_online(runs, tasks, rule, signal)
-            scratch = sum(spent_at(runs[(SCRATCH, t)]) for t in tasks)
-            ratios.append(sum(o.env_steps for o in outcomes) / scratch)
+            ratios.append(sum(o.env_steps for o in outcomes) / scratch[s])
             transfers += sum(o.base != SCRATCH for o in outcomes)
             probes += sum(o.probe_steps for o in outcomes)
         rows.append(
             {
                 "store": store,
                 "rule": rule,
-                "seeds": len(seeds),
+                "seeds": len(by_seed),
                 "online": statistics.mean(ratios),
                 "worst": max(ratios),
-                "transfers": transfers / len(seeds),
-                "probe_steps": probes / len(seeds),
+                "transfers": transfers / len(by_seed),
+                "probe_steps": probes / len(by_seed),
             }
         )
-    optimal = [optimal_end_to_end(path, records, tasks, s) for s in seeds]
-    scratch = [sum(spent_at(seed_runs(records, tasks, s)[(SCRATCH, t)]) for t in tasks) for s in seeds]
-    known = [o / c for o, c in zip(optimal, scratch, strict=True) if o is not None]
+    optimal = {s: optimal_end_to_end(path, records, tasks, s) for s in by_seed}
+    known = [o / scratch[s] for s, o in optimal.items() if o is not None]
     for row in rows:
         row["optimal_e2e"] = statistics.mean(known) if known else float("nan")
     return rows

@@ -156,7 +156,7 @@ class _Progress:
     learned: dict[str, str]  # task -> base, in learning order (the held tasks first)
     reached: dict[str, bool]
     skills: dict[str, Skill]
-    attempts: dict[str, list[dict[str, Any]]]  # per task, every phase's
+    attempts: dict[str, list[Attempt]]  # per task, every phase's
     steps: dict[str, int]  # env steps per task, every phase's
     total: int  # env steps of every phase: the tracker's step axis
     number: int  # attempts of every phase: the last attempt's number
@@ -176,7 +176,7 @@ class _Progress:
             learned=dict(start.learned),
             reached=dict(start.reached),
             skills={t: library.get(sid) for t, sid in start.skills.items()},
-            attempts={t: [a.to_dict() for a in earlier[t].attempts] if t in earlier else [] for t in tasks},
+            attempts={t: list(earlier[t].attempts) if t in earlier else [] for t in tasks},
             steps={t: int(info.env_steps) for t, info in earlier.items()},
             total=int(totals.env_steps),
             number=first,
@@ -190,14 +190,14 @@ class _Progress:
         self.phase_steps += record.env_steps
         self.steps[target] = self.steps.get(target, 0) + record.env_steps
         self.attempts[target].append(
-            {
-                "base": base,
-                "outcome": record.outcome,
-                "env_steps": record.env_steps,
-                "cost": record.cost,
-                "rejected_at": record.rejected_at,
-                "run_dir": folder,
-            }
+            Attempt(
+                base=base,
+                outcome=record.outcome,
+                env_steps=record.env_steps,
+                cost=record.cost,
+                rejected_at=record.rejected_at,
+                run_dir=folder,
+            )
         )
 
 
@@ -328,7 +328,7 @@ def _per_task(
         per_task[task] = TaskResult(
             base=progress.learned[task],
             reached_threshold=progress.reached[task],
-            attempts=[Attempt.from_dict(a) for a in progress.attempts[task]],
+            attempts=list(progress.attempts[task]),
             env_steps=progress.steps.get(task, 0),
             skill=skill.id if skill else None,
             success_when_stored=skill.meta.get("success_rate") if skill else None,
@@ -380,7 +380,7 @@ def _all_phases(
         tasks=[t for t in progress.learned if t in todo],
         env_steps=progress.phase_steps,
         attempts=progress.number - progress.first,
-        rejections=sum(a["outcome"] == "rejected" for a in new_attempts),
+        rejections=sum(a.outcome == "rejected" for a in new_attempts),
         predicted=initial.predicted_cost,
         unmeasured_edges=initial.unmeasured,
         scratch=float(sum(_scratch_cost(costs, t) for t in todo)),
@@ -402,8 +402,8 @@ def _totals(progress: _Progress, phases: list[Phase]) -> Totals:
         predicted=float(sum(p.predicted for p in phases)),
         unmeasured_edges=int(sum(p.unmeasured_edges for p in phases)),
         scratch=float(sum(p.scratch for p in phases)),
-        rejections=sum(a["outcome"] == "rejected" for a in every),
-        failed_attempts=sum(a["outcome"] != "success" for a in every),
+        rejections=sum(a.outcome == "rejected" for a in every),
+        failed_attempts=sum(a.outcome != "success" for a in every),
         attempts=progress.number,
         all_reached=all(progress.reached.values()),
         wall_time=float(sum(p.wall_time for p in phases)),

@@ -32,7 +32,7 @@ from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.learn.dispatch import Dispatcher, RunKey, Want, clonable, drop_failed_bases
 from skill_builder.learn.jobs import Settings
-from skill_builder.learn.matrix import ensure_scratch, scratch_keys
+from skill_builder.learn.matrix import ensure_scratch
 from skill_builder.learn.race import (
     Extra,
     Race,
@@ -48,7 +48,7 @@ from skill_builder.plan.costs import edge_costs, fill_scratch, with_bases
 from skill_builder.plan.curriculum import plan
 from skill_builder.store.files import read_json
 from skill_builder.store.layout import has_record, run_dir
-from skill_builder.store.records import RunRecord, planning_records, short_of
+from skill_builder.store.records import RunRecord, planning_records
 from skill_builder.store.skills import Skill, SkillLibrary, checksum_problem
 from skill_builder.store.summary import SUMMARY, read_summary
 
@@ -343,12 +343,10 @@ def ensure_missing_costs(
     many runs that is against the full matrix of the task set."""
     settings = dispatcher.settings
     n_tasks, n_seeds = len(settings.tasks), len(seeds)
-    scratch = scratch_keys(new, seeds)
-    scratch_todo = _missing(settings, scratch)
-    ensure_scratch(dispatcher, new, seeds)
+    scratch_ran = ensure_scratch(dispatcher, new, seeds)
     held, store = missing_keys(settings, bases, new, seeds) if transfers else ([], [])
     needed = held + store
-    todo = _missing(settings, needed)
+    ran = dispatcher.run(Want(k, settings.pause_at) for k in needed)
     full_transfers = n_tasks * n_tasks * n_seeds if transfers else 0
     store_missing = sum(
         not has_record(run_dir(settings.store, b, t, s)) for s in seeds for b in settings.tasks for t in settings.tasks
@@ -357,7 +355,7 @@ def ensure_missing_costs(
         "seeds": list(seeds),
         "new_tasks": list(new),
         "library_bases": list(bases),
-        "scratch_runs": len(scratch),
+        "scratch_runs": len(new) * n_seeds,
         "scratch_runs_full": n_tasks * n_seeds,
         "transfer_runs": len(needed),
         "library_transfer_runs": len(held),
@@ -365,10 +363,9 @@ def ensure_missing_costs(
         "transfer_runs_full": full_transfers,
         "transfer_runs_saved": full_transfers - len(needed),
         "full_matrix_missing_here": store_missing if transfers else 0,
-        "already_recorded": len(needed) - len(todo),
-        "ran": len(scratch_todo) + len(todo),
+        "already_recorded": len(needed) - len(ran),
+        "ran": len(scratch_ran) + len(ran),
     }
-    dispatcher.run(Want(k, settings.pause_at) for k in needed)
     return info
 
 
@@ -384,9 +381,7 @@ def race_missing_costs(
     """`ensure_missing_costs` measuring only what the race asks for (learn/race.py): scratch ->
     new, then a race into each new task among the held skills and the other new tasks, then the
     planned tree's censored edges to their end. Returns the same counts."""
-    scratch = scratch_keys(new, seeds)
-    scratch_todo = _missing(dispatcher.settings, scratch)
-    ensure_scratch(dispatcher, new, seeds)
+    scratch_ran = ensure_scratch(dispatcher, new, seeds)
     dispatcher = dispatcher.using(dispatcher.settings.to_threshold())
     settings = dispatcher.settings
     lib = _LibraryRace(settings, bases, held, new, seeds, race, cost_model)
@@ -398,7 +393,7 @@ def race_missing_costs(
         extra = _library_extra(settings, bases, held, new, seeds, cost_model, lib.key)
         add_seeds(dispatcher, seed_rule(race), extra, lib.tree_runs)
     log_spent(settings, seeds, len(new) * (len(bases) + len(new) - 1))
-    return lib.counts(len(scratch), len(scratch_todo), before)
+    return lib.counts(len(new) * len(seeds), len(scratch_ran), before)
 
 
 @dataclass
@@ -461,11 +456,6 @@ class _LibraryRace:
             "already_recorded": before,
             "ran": scratch_ran + len(measured) - before,
         }
-
-
-def _missing(settings: Settings, keys: list[RunKey]) -> list[RunKey]:
-    """The runs of `keys` still to train to their end (all of them with force=true)."""
-    return [k for k in keys if settings.force or short_of(k.folder(settings), None)]
 
 
 def _library_extra(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.dispatch import Dispatcher, RunKey, Want, drop_failed_bases
+from skill_builder.store.records import RunRecord
 
 
 def scratch_keys(tasks: list[str], seeds: list[int]) -> list[RunKey]:
@@ -12,10 +13,10 @@ def scratch_keys(tasks: list[str], seeds: list[int]) -> list[RunKey]:
     return [RunKey(SCRATCH, t, s) for s in seeds for t in tasks]
 
 
-def ensure_scratch(dispatcher: Dispatcher, tasks: list[str], seeds: list[int]) -> None:
+def ensure_scratch(dispatcher: Dispatcher, tasks: list[str], seeds: list[int]) -> list[RunRecord]:
     """Train the missing scratch runs of `tasks` for `seeds`: the costs, caps and references
-    every plan needs."""
-    dispatcher.run(Want(k, dispatcher.settings.pause_at) for k in scratch_keys(tasks, seeds))
+    every plan needs; the records of the runs it trained."""
+    return dispatcher.run(Want(k, dispatcher.settings.pause_at) for k in scratch_keys(tasks, seeds))
 
 
 def ensure_matrix(dispatcher: Dispatcher, seeds: list[int], transfers: bool = True) -> None:

@@ -138,7 +138,7 @@ class ContinualPlan:
     ) -> ContinualPlan:
         """From the start (default: `start_of`), measure what the weights need (`jobs` runs at a
         time; the matrix's runs are reused, never forced), plan the first tree and predict its total."""
-        start = start or cls.start_of(settings, options, seed)
+        start = cls.start_of(settings, options, seed) if start is None else start
         plan_ = cls(settings, options, seed, start, None)
         if start.done:  # the finished run already covers the task set: nothing to measure
             return plan_
