@@ -7,6 +7,7 @@ and analysis/ for what reads records); nothing depends on the working directory.
 from __future__ import annotations
 
 import sys
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
 from skill_builder.plan.costs import cap_savings, matrices, write_matrices
 from skill_builder.store.files import check_writable, write_json
-from skill_builder.store.layout import scratch_dirs
+from skill_builder.store.layout import continual_dir, scratch_dirs
 from skill_builder.store.records import load_records
 from skill_builder.tracking import Tracker
 from skill_builder.validate import validate
@@ -183,20 +184,25 @@ def mode_continual(cfg: DictConfig) -> None:
     start = ContinualPlan.start_of(settings, options, cfg.seed)
     _print_start(start, settings.tasks)  # before measuring: what the run holds
     track = {**tracking(cfg), "config": to_container(cfg)}
-    plan = ContinualPlan.build(settings, options, cfg.seed, track, int(cfg.jobs), start)
+    if options.rule == "online":
+        learn = _online_job(cfg, settings, start, track)
+    else:
+        plan = ContinualPlan.build(settings, options, cfg.seed, track, int(cfg.jobs), start)
+        learn = partial(run_continual, plan)
+    root = continual_dir(settings.store, options.rule, cfg.seed)
 
     def job(tracker: Tracker) -> Any:
-        summary = run_continual(plan, tracker)
+        summary = learn(tracker)
         tracker.summary({f"total/{k}": v for k, v in summary.totals.to_dict().items()})
-        figures = continual_figures(summary, plan.root)
+        figures = continual_figures(summary, root)
         for p in figures:
             tracker.image(f"figures/{p.stem}", p)
         return summary, figures
 
     group = cfg.logger.group or sweep_group() or f"continual-{cfg.task_set.name}"
-    summary, figures = _tracked(cfg, f"continual:{plan.rule}:s{plan.seed}", ["continual", plan.rule], job, group)
+    summary, figures = _tracked(cfg, f"continual:{options.rule}:s{cfg.seed}", ["continual", options.rule], job, group)
     print(continual_text(summary))
-    print(f"summary: {plan.root / 'summary.json'}\nfigures: {', '.join(str(p) for p in figures)}")
+    print(f"summary: {root / 'summary.json'}\nfigures: {', '.join(str(p) for p in figures)}")
     if sweep_group() is not None:
         # the jobs of a multirun would rebuild (and race to write) the same report: once, after it
         print("report of the whole store: run `mode=report` with the same overrides once the sweep is done")
@@ -208,6 +214,14 @@ def mode_continual(cfg: DictConfig) -> None:
         print(f"report of the whole store (matrix heatmap, trees, frontier, table): {report['summary']}")
     if (lines := versus_scratch_text(summary, load_records(Path(cfg.store))[0])) is not None:
         print(lines)
+
+
+def _online_job(cfg: DictConfig, settings: Any, start: Any, track: dict[str, Any]) -> Any:
+    """The online learner of the config, as a function of the tracker."""
+    from skill_builder.learn.online import run_online
+
+    rule, evaluation = OmegaConf.to_object(cfg.curriculum.online), OmegaConf.to_object(cfg.evaluation)
+    return lambda tracker: run_online(settings, rule, int(cfg.seed), start, evaluation, track, int(cfg.jobs))
 
 
 def _print_start(start: Any, tasks: list[str]) -> None:

@@ -61,6 +61,7 @@ class Rule(StrEnum):
     random = auto()
     random_informed = auto()
     scratch = auto()
+    online = auto()  # no matrix: probe, race and keep the winner task by task (learn/online.py)
 
 
 class CostModel(StrEnum):
@@ -285,6 +286,30 @@ class TransferConfig:
     warmup_holdout: float = checked(0.25, within(0, 1, "[)"))
 
 
+class OnlineOrder(StrEnum):
+    """Which task `curriculum=online` learns next (plan/online.py next_task)."""
+
+    given = auto()  # the task set's order
+    least_known = auto()  # the one whose best probe among the held skills is lowest
+
+
+@dataclass
+class OnlineConfig:
+    """How `curriculum=online` learns (plan/online.py; chosen by tools/replay_online.py)."""
+
+    # held skills raced beside the scratch arm, best probes first, if their probe's success
+    # rate is above min_probe (-1: whatever their probe)
+    candidates: int = checked(1, at_least(0))
+    min_probe: float = checked(0.0, within(-1, 1, "[)"))
+    # the rungs: at first_rung env steps, and every factor times further on, the worse half of the
+    # candidates stops, and every candidate behind the scratch arm; a winner's runner-ups go on to
+    # (1 + margin) x its steps to the threshold
+    first_rung: int = checked(25_000, positive("a positive step count"))
+    factor: float = checked(2.0, Check(lambda v: v > 1, "{key}={value} must be > 1 (the rungs grow geometrically)"))
+    margin: float = checked(0.0, at_least(0, " (the winner runs to its own cost)"))
+    order: OnlineOrder = OnlineOrder.given
+
+
 @dataclass
 class CurriculumConfig:
     rule: Rule = Rule.optimal
@@ -300,6 +325,7 @@ class CurriculumConfig:
     # | simulated (the candidate tree the simulated learner pays least on, plan.predict.Model.cheapest;
     # re-plans after a rejection stay Edmonds's, as the simulation assumes)
     planner: Planner = Planner.edmonds
+    online: OnlineConfig = field(default_factory=OnlineConfig)  # rule=online's settings
 
 
 @dataclass

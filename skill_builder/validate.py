@@ -30,6 +30,7 @@ def validate(cfg: Any) -> None:
     _check_ppo(cfg.ppo, cfg.budget)
     _check_transfer(cfg)
     _check_curriculum(cfg.curriculum, cfg.matrix)
+    _check_online(cfg)
     _check_top_level(cfg)
 
 
@@ -121,6 +122,27 @@ def _check_curriculum(c: Any, matrix: str | None) -> None:
     _require(
         c.planner == "edmonds" or matrix is None,
         "curriculum.planner=simulated plans on the store's records, not on matrix=PATH; drop one",
+    )
+
+
+def _check_online(cfg: Any) -> None:
+    """The online rule plans as it learns: no matrix, no plan mode; its rungs start after the probe."""
+    if cfg.curriculum.rule != "online":
+        return
+    _require(
+        cfg.matrix is None,
+        "curriculum.rule=online measures as it learns and plans on no matrix; drop matrix=PATH",
+    )
+    _require(
+        cfg.mode.name in ("continual", "report"),
+        f"curriculum.rule=online has no plan before its run; mode={cfg.mode.name} does nothing with it "
+        "(use mode=continual)",
+    )
+    _require(cfg.transfer.warmup, "curriculum.rule=online probes a skill with its warm-up: set transfer.warmup=true")
+    rung, warmup = cfg.curriculum.online.first_rung, cfg.transfer.warmup_steps
+    _require(
+        rung > warmup,
+        f"curriculum.online.first_rung={rung} must exceed transfer.warmup_steps={warmup} (the probe)",
     )
 
 

@@ -32,8 +32,9 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
+from skill_builder.config import OnlineConfig  # noqa: E402
 from skill_builder.env.tasks import SCRATCH  # noqa: E402
-from skill_builder.plan.online import OnlineRule, Outcome, next_task, race_task  # noqa: E402
+from skill_builder.plan.online import Outcome, next_task, race_task  # noqa: E402
 from skill_builder.plan.race import full_spent, recorded_signals, spent_at  # noqa: E402
 from skill_builder.store.layout import continual_dir  # noqa: E402
 from skill_builder.store.records import RunRecord, load_records  # noqa: E402
@@ -42,13 +43,13 @@ from skill_builder.store.summary import read_summary  # noqa: E402
 STORES = ["results/study_v2", "results/demo_prediction"]
 
 
-def grid() -> list[OnlineRule]:
+def grid() -> list[OnlineConfig]:
     """The settings replayed: candidates raced, the probe gate, the first rung, the margin, the order."""
     values = itertools.product([1, 2, 3], [-1.0, 0.0], [10_000, 25_000], [0.0, 0.5], ["given", "least_known"])
-    return [OnlineRule(c, g, first_rung=f, margin=m, order=o) for c, g, f, m, o in values]
+    return [OnlineConfig(c, g, first_rung=f, margin=m, order=o) for c, g, f, m, o in values]
 
 
-def learn_online(runs: dict[tuple[str, str], RunRecord], tasks: list[str], rule: OnlineRule, signal) -> list[Outcome]:
+def learn_online(runs: dict[tuple[str, str], RunRecord], tasks: list[str], rule: OnlineConfig, signal) -> list[Outcome]:
     """The online learner on one seed's runs ((base, target) -> record; base scratch or a task).
     Order `given` probes the held skills on the next task only (a raced one's probe is its
     transfer's warm-up); `least_known` probes every held skill on every task still to learn, each
@@ -101,7 +102,7 @@ def optimal_end_to_end(store: Path, records: list[RunRecord], tasks: list[str], 
     return float(scratch + full_spent(records, tasks) + attempts)
 
 
-def replay_store(store: str, rules: list[OnlineRule]) -> list[dict[str, object]]:
+def replay_store(store: str, rules: list[OnlineConfig]) -> list[dict[str, object]]:
     """One row per setting: the mean over seeds of online / scratch and optimal (end to end) / scratch."""
     path = PROJECT_ROOT / store
     records, _ = load_records(path)
@@ -136,7 +137,7 @@ def replay_store(store: str, rules: list[OnlineRule]) -> list[dict[str, object]]
     return rows
 
 
-def _setting(rule: OnlineRule) -> str:
+def _setting(rule: OnlineConfig) -> str:
     gate = "any" if rule.min_probe < 0 else f">{rule.min_probe:g}"
     return (
         f"{rule.candidates} cand., probe {gate}, rung {rule.first_rung // 1000}k, margin {rule.margin:g}, {rule.order}"

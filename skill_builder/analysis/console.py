@@ -10,7 +10,7 @@ import pandas as pd
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.costs import sample
 from skill_builder.store.records import RunRecord
-from skill_builder.store.summary import ContinualSummary
+from skill_builder.store.summary import ContinualSummary, Totals
 
 
 def _steps(v: float) -> str:
@@ -65,10 +65,12 @@ def continual_text(summary: ContinualSummary) -> str:
             f"  phase {p.phase}: {len(p.tasks)} new task(s) ({', '.join(p.tasks) or 'none'}){held}; "
             f"{p.env_steps:,} env steps (predicted {p.predicted:,.0f}), {p.attempts} attempt(s)"
         )
-    lines.append(
-        f"total env steps {t.env_steps:,} (predicted {t.predicted:,.0f}, all from scratch "
-        f"{t.scratch:,.0f}); rejections {t.rejections}"
-    )
+    lines.append(f"total env steps {t.env_steps:,}{_against(t)}; rejections {t.rejections}")
+    if t.end_to_end is not None:
+        lines.append(
+            f"end to end {t.end_to_end:,} env steps: the continual run and {t.measurement:,} more in the "
+            f"{len(summary.basis or [])} store run(s) its plan was built on"
+        )
     if p := summary.prediction:
         where = "inside" if p["lo90"] <= t.env_steps <= p["hi90"] else "outside"
         draws = f"{p['draws']:.0f} simulated runs"
@@ -76,6 +78,13 @@ def continual_text(summary: ContinualSummary) -> str:
     if summary.costs:
         lines.append(measured_text(summary.costs))
     return "\n".join(lines)
+
+
+def _against(t: Totals) -> str:
+    """What a run's total is set against: its plan's prediction and all from scratch, when known."""
+    known = [f"predicted {t.predicted:,.0f}" if t.predicted is not None else ""]
+    known.append(f"all from scratch {t.scratch:,.0f}" if t.scratch is not None else "")
+    return f" ({', '.join(k for k in known if k)})" if any(known) else ""
 
 
 def measured_text(info: dict[str, Any]) -> str:
@@ -94,8 +103,9 @@ def measured_text(info: dict[str, Any]) -> str:
 
 def versus_scratch_text(summary: ContinualSummary, records: list[RunRecord]) -> str | None:
     """The run against learning every task from scratch on the same seed (the store's scratch
-    runs of that seed, which the scratch rule's run reuses step for step), and what the runs the
-    store measured for its task set cost; None when a task lacks that seed's scratch run."""
+    runs of that seed, which the scratch rule's run reuses step for step), on both axes: the
+    continual run alone, and end to end with the runs its plan was built on; None when a task
+    lacks that seed's scratch run."""
     tasks, seed = set(summary.tasks), summary.seed
     scratch = {r.task: r for r in records if r.base == SCRATCH and r.seed == seed and r.task in tasks}
     if set(scratch) != tasks:
@@ -104,16 +114,15 @@ def versus_scratch_text(summary: ContinualSummary, records: list[RunRecord]) -> 
     if any(s is None for s in samples):
         return None
     alone = sum(s.steps for s in samples)
-    paid = summary.totals.env_steps
-    measured = [r for r in records if r.task in tasks and r.base.split("@")[0] in tasks | {SCRATCH}]
-    scratch_runs = [r for r in measured if r.base == SCRATCH]
-    transfers = [r for r in measured if r.base != SCRATCH]
-    cost = " and ".join(
-        f"{len(rs)} {kind} runs ({sum(r.env_steps for r in rs):,} env steps)"
-        for kind, rs in (("scratch", scratch_runs), ("transfer", transfers))
-    )
-    return (
+    paid, t = summary.totals.env_steps, summary.totals
+    lines = [
         f"{summary.rule} against learning every task from scratch, seed {seed}: {paid:,} env steps against "
-        f"{alone:,.0f} ({paid / alone:.2f}x)\nthe store's measurements of these tasks, which the plan was made "
-        f"on: {cost}, {sum(r.env_steps for r in measured):,} env steps in all"
-    )
+        f"{alone:,.0f} ({paid / alone:.2f}x)"
+    ]
+    if t.end_to_end is not None:
+        runs = len(summary.basis or [])
+        lines.append(
+            f"end to end, with the {runs} store run(s) its plan was built on: {t.end_to_end:,} env steps "
+            f"({t.end_to_end / alone:.2f}x)"
+        )
+    return "\n".join(lines)

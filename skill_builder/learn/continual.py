@@ -38,6 +38,7 @@ from skill_builder.learn.planning import ContinualPlan, evaluation_seed
 from skill_builder.learn.start import Start
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.rl.training import train_run
+from skill_builder.store.accounting import measurement
 from skill_builder.store.files import write_json
 from skill_builder.store.layout import has_record, move_aside, run_dir
 from skill_builder.store.records import RunRecord, check_settings, read_curve, read_record, write_record
@@ -236,9 +237,13 @@ def run_continual(plan: ContinualPlan, tracker: Any = None) -> ContinualSummary:
         phases=phases,
         library=start.library,
         costs=costs_info,
+        basis=plan.basis,
         config=settings.config,
         folder=root,
     )
+    if plan.basis is not None:
+        spent = measurement(summary, plan.basis, settings.store)
+        summary.totals = replace(summary.totals, measurement=spent, end_to_end=summary.totals.env_steps + spent)
     write_summary(root, summary)
     return summary
 
@@ -332,13 +337,13 @@ def _per_task(
             env_steps=progress.steps.get(task, 0),
             skill=skill.id if skill else None,
             success_when_stored=skill.meta.get("success_rate") if skill else None,
-            success_at_end=_success_at_end(settings, seed, library, skill, evaluation),
+            success_at_end=success_at_end(settings, seed, library, skill, evaluation),
             source=skill.meta.get("source") if skill and progress.learned[task] == LIBRARY else None,
         )
     return per_task
 
 
-def _success_at_end(
+def success_at_end(
     settings: Settings, seed: int, library: SkillLibrary, skill: Skill | None, evaluation: EvalConfig
 ) -> float | None:
     """The success rate of a task's final skill at the end of the run (None: no skill or no episodes)."""

@@ -30,6 +30,7 @@ from skill_builder.learn.start import Start, resolve_start
 from skill_builder.plan.costs import edge_costs, fill_scratch, read_matrix
 from skill_builder.plan.curriculum import Curriculum, plan
 from skill_builder.plan.predict import Model
+from skill_builder.store.accounting import plan_basis
 from skill_builder.store.layout import continual_dir
 from skill_builder.store.machine import machine_types
 from skill_builder.store.records import RunRecord, planning_records
@@ -120,6 +121,7 @@ class ContinualPlan:
     measured: dict[str, Any] | None = None  # which runs the weights needed (summary.json "costs")
     first: Curriculum | None = None  # the first tree when the simulated planner chose it
     prediction: dict[str, Any] | None = None  # the predictive distribution of the total
+    basis: list[dict[str, Any]] | None = None  # the store's runs the weights were built on (store/accounting.py)
 
     @staticmethod
     def start_of(settings: Settings, options: PlanOptions, seed: int) -> Start:
@@ -144,6 +146,9 @@ class ContinualPlan:
             return plan_
         dispatcher = Dispatcher(replace(settings, force=False), tracking, jobs)
         plan_.weights, plan_.measured = _measure(dispatcher, options, start)
+        # a matrix file's runs are not in this store: its cost is not known here
+        seeds = options.matrix_seeds
+        plan_.basis = [] if options.matrix else plan_basis(settings.store, options.rule, settings.tasks, seeds)
         plan_.first, plan_.prediction = plan_.forecast()
         return plan_
 

@@ -86,6 +86,9 @@ class TaskResult(_Part):
     success_when_stored: float | None = None
     success_at_end: float | None = None  # re-evaluated at the end of the run
     source: dict[str, Any] | None = None  # where a skill of the initial library came from
+    # the online rule's probes of held skills on the task (learn/online.py): a raced one's steps
+    # are its arm's first, the others' are counted in env_steps beside the arms
+    probes: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TaskResult:
@@ -109,6 +112,10 @@ class Totals(_Part):
     wall_time: float | None = None
     library_tasks: int = 0  # tasks taken from the initial library
     phases: int = 1
+    # what it took to know the plan, on top of env_steps (store/accounting.py): the env steps of
+    # the runs the plan was built on that the continual run did not itself spend
+    measurement: int | None = None
+    end_to_end: int | None = None  # env_steps + measurement
 
 
 @dataclass(kw_only=True)
@@ -154,6 +161,8 @@ class ContinualSummary(_Part):
     phases: list[Phase] = field(default_factory=list)
     library: dict[str, Any] | None = None  # the initial library M_0 (learn.library.InitialLibrary.to_dict)
     costs: dict[str, Any] | None = None  # which runs the costs needed
+    # the store's runs the plan was built on (store/accounting.py plan_basis; None: not recorded)
+    basis: list[dict[str, Any]] | None = None
     config: dict[str, Any] = field(default_factory=dict)
     folder: Path | None = field(default=None, compare=False, repr=False, metadata={"saved": False})
 
