@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
-
 from skill_builder.config import OnlineConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.plan.online import PROBE_STEPS, choose_candidates, next_task, race_task

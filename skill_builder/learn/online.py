@@ -180,25 +180,27 @@ def _keep(run: _Run, task: str, arms: list[str], settled: Settled, probes: dict[
     records = {a: run.record(a, task) for a in arms}
     winner = settled.winner(records)
     won = records[winner]
-    skill_id = threshold_skill(won, run.settings.budget.threshold) or won.skill
-    if skill_id is not None:
-        skill = run.settings.library.get(skill_id)
-        run.held[task] = own_skill(run.library, task, run.library.copy_in(skill.path, skill.id).id)
     reached = won.cost is not None and settled.given[winner] >= won.cost
+    skill_id, kept = threshold_skill(won, run.settings.budget.threshold) or won.skill, None
+    if skill_id is not None and (reached or (run.settings.library.root / skill_id).exists()):
+        source = run.settings.library.get(skill_id)  # a skill at the threshold must be there: an error names it
+        kept = run.library.copy_in(source.path, source.id)
+        run.held[task] = own_skill(run.library, task, kept.id)
+    elif skill_id is not None:  # a clone of the repository keeps only the skills a later stage needs
+        log.warning("online: %s's skill %s (short of the threshold) is not in the store; none kept", task, skill_id)
     run.learned[task], run.reached[task] = winner, reached
     if not reached and not run.settings.transfer.allow_failed_base:
         run.held.pop(task, None)  # a skill short of the threshold is no base
     attempts = [_attempt(run, a, task, records[a], settled.given[a], a == winner) for a in arms]
     probed = [_probe_entry(run, h, task, probes[h], h in arms) for h in probes]
     steps = sum(a.env_steps for a in attempts) + sum(p["env_steps"] for p in probed if not p["raced"])
-    skill = run.held.get(task)
     run.results[task] = TaskResult(
         base=winner,
         reached_threshold=reached,
         attempts=attempts,
         env_steps=steps,
-        skill=skill.id if skill else skill_id,
-        success_when_stored=skill.meta.get("success_rate") if skill else None,
+        skill=kept.id if kept else None,
+        success_when_stored=kept.meta.get("success_rate") if kept else None,
         probes=probed,
     )
     log.info("online: %s learned from %s (%s env steps with its probes and arms)", task, winner, f"{steps:,}")
