@@ -1,0 +1,124 @@
+"""The online curriculum run for real (learn/online.py): tiny PPO on real Meta-World, through the CLI."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from skill_builder.store.layout import run_dir
+from skill_builder.store.records import read_record, write_record
+from skill_builder.store.summary import ContinualSummary, read_summary
+
+from .conftest import TINY, cli, cli_in_process, copy_store
+
+# the tasks in the pair's order: reach-v3, then drawer-close-v3, whose probe is reach-v3's skill;
+# a probe is the transfer's 1,000-step warm-up (TINY), the rungs are at 2,000 and 4,000 env steps
+ONLINE = [
+    "curriculum=online",
+    "task_set=pair",
+    *TINY,
+    "evaluation.episodes=1",
+    "curriculum.online.first_rung=2000",
+    "curriculum.online.min_probe=-1",  # race the held skill whatever its probe
+]
+
+
+def _hopeless_store(source: Path, dest: Path) -> Path:
+    """A copy of the tiny scratch store whose drawer-close scratch curve no transfer can match."""
+    store = copy_store(source, dest)
+    folder = run_dir(store, "scratch", "drawer-close-v3", 0)
+    curve = pd.DataFrame({"env_steps": [1000, 2000], "success_rate": [1.0, 1.0], "mean_return": [1e9, 1e9]})
+    write_record(folder, read_record(folder), curve)
+    return store
+
+
+@pytest.fixture(scope="module")
+def online_run(tmp_path_factory, tiny_scratch_store) -> tuple[Path, ContinualSummary]:
+    store = _hopeless_store(tiny_scratch_store, tmp_path_factory.mktemp("online") / "store")
+    result = cli_in_process(*ONLINE, f"store={store}")
+    assert result.returncode == 0, result.stderr
+    assert "end to end" in result.stdout
+    return store, read_summary(store / "continual" / "online" / "seed0")
+
+
+def test_a_live_scratch_arm_stops_a_hopeless_transfer(online_run) -> None:
+    store, summary = online_run
+    (arm, scratch) = summary.per_task["drawer-close-v3"].attempts
+    assert (arm.base, arm.outcome, arm.env_steps) == ("reach-v3", "outrun", 2000)
+    transfer = read_record(store / "continual" / "online" / "seed0" / arm.run_dir)
+    assert transfer.outcome == "outrun" and transfer.env_steps == 2000
+    assert "behind the scratch curve at 2,000" in transfer.stopped_by
+    assert scratch.base == "scratch" and summary.per_task["drawer-close-v3"].base == "scratch"
+    # the scratch arm is the store's scratch run of the seed: the run the scratch rule reuses
+    root = store / "continual" / "online" / "seed0"
+    assert (root / scratch.run_dir).resolve() == run_dir(store, "scratch", "drawer-close-v3", 0).resolve()
+
+
+def test_every_probe_and_arm_is_counted(online_run) -> None:
+    store, summary = online_run
+    root = store / "continual" / "online" / "seed0"
+    (probe,) = summary.per_task["drawer-close-v3"].probes
+    assert probe["base"] == "reach-v3" and probe["raced"] and probe["env_steps"] == 1000
+    assert read_record(root / probe["run_dir"]).jumpstart["episodes"] > 0
+    assert summary.per_task["reach-v3"].probes == []  # nothing was held yet
+    for task, result in summary.per_task.items():
+        unraced = sum(p["env_steps"] for p in result.probes if not p["raced"])
+        assert result.env_steps == sum(a.env_steps for a in result.attempts) + unraced, task
+        for a in result.attempts:  # each run named went at least as far as the steps counted
+            assert read_record(root / a.run_dir).env_steps >= a.env_steps
+    t = summary.totals
+    assert t.env_steps == sum(r.env_steps for r in summary.per_task.values()) == 5000 + 2000 + 5000
+    assert t.measurement == 0 and t.end_to_end == t.env_steps and summary.basis == []
+    assert summary.order == ["reach-v3", "drawer-close-v3"]
+
+
+def test_kill_9_in_an_online_run_reruns_to_the_same_result(online_run, tiny_scratch_store, tmp_path) -> None:
+    _, whole = online_run
+    store = _hopeless_store(tiny_scratch_store, tmp_path / "store")
+    args = [*ONLINE, f"store={store}"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "skill_builder", *args],
+        cwd="/",
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 300
+    while not list((store / "runs").glob("reach-v3@*__drawer-close-v3/seed0")):
+        assert proc.poll() is None and time.time() < deadline, "the run ended before its probe began"
+        time.sleep(0.1)
+    time.sleep(random.uniform(0.0, 3.0))  # somewhere in the probe or the race
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    result = cli(*args)
+    assert result.returncode == 0, result.stderr
+    again = read_summary(store / "continual" / "online" / "seed0")
+    assert again.order == whole.order and again.totals.env_steps == whole.totals.env_steps
+    for task in whole.tasks:
+        assert [a.to_dict() for a in again.per_task[task].attempts] == [
+            a.to_dict() for a in whole.per_task[task].attempts
+        ]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["curriculum.online.first_rung=1000"], "curriculum.online.first_rung=1000 must exceed transfer.warmup_steps"),
+        (["curriculum.online.order=best"], "allowed: given, least_known"),
+        (["curriculum.online.factor=1"], "curriculum.online.factor=1"),
+        (["transfer.warmup=false"], "set transfer.warmup=true"),
+        (["mode=plan"], "curriculum.rule=online has no plan before its run"),
+    ],
+)
+def test_bad_online_settings_are_one_line_errors(overrides, message, tmp_path) -> None:
+    result = cli_in_process(*ONLINE, f"store={tmp_path / 'store'}", *overrides)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert not (tmp_path / "store").exists()
