@@ -713,6 +713,9 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         "transfers_outrun": outrun,
         "continual_env_steps": summaries[0].totals.env_steps if summaries else None,
         "continual_order": summaries[0].order if summaries else None,
+        # every env step the run cost: the continual run and the store runs its plan stood on
+        "end_to_end_env_steps": summaries[0].totals.end_to_end if summaries else None,
+        "all_store_env_steps": sum(r.env_steps for r in records),
     }
     path = out.with_name("demo.json")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -721,7 +724,8 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
     print(
         f"demo from an empty store: {wall / 60:.1f} min ({runs} matrix runs; {len(transfers)} transfers, "
         f"{report['transfer_env_steps']:,} env steps, {outrun} stopped by a race; continual run "
-        f"{report['continual_env_steps'] or 0:,} env steps); wrote {path}"
+        f"{report['continual_env_steps'] or 0:,} env steps, end to end {report['end_to_end_env_steps'] or 0:,}); "
+        f"wrote {path}"
     )
     return report
 

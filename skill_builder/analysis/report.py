@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from skill_builder.analysis import ablations, figures, metrics
+from skill_builder.analysis import ablations, end_to_end, figures, metrics
 from skill_builder.analysis.claims import Evidence, claims_table, in_sample
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
@@ -169,6 +169,7 @@ def build_report(
     act_stats, table, forgetting = None, None, None
     if summaries:
         act_stats, table = _continual_tables(r, summaries)
+        _end_to_end_section(r, summaries)
         _forward_transfer_section(r, summaries)
         forgetting = _forgetting_section(r, summaries)
         _continual_figures(r, summaries)
@@ -332,6 +333,15 @@ def _continual_tables(r: _Report, summaries: list[ContinualSummary]) -> tuple[An
         "",
     ]
     return act_stats, table
+
+
+def _end_to_end_section(r: _Report, summaries: list[ContinualSummary]) -> None:
+    """end_to_end.csv and both axes per rule (analysis/end_to_end.py)."""
+    runs = end_to_end.runs_table(summaries, r.store, r.threshold)
+    if runs.empty:
+        return
+    runs.to_csv(r.out / "end_to_end.csv", index=False)
+    r.md += end_to_end.markdown(end_to_end.axes_table(runs, r.reps), end_to_end.shared_runs(summaries, r.store))
 
 
 def _forward_transfer_section(r: _Report, summaries: list[ContinualSummary]) -> None:
