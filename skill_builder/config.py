@@ -337,6 +337,10 @@ class RaceConfig:
     # successive halving: at this many env steps, and every `factor` times further on, the worse
     # half of the arms still running stops; the rungs are also where the race looks for a winner
     first_rung: int = checked(25_000, positive("a positive step count"))
+    # the first rung of each target's race at this share of the target's scratch cost instead
+    # (the censored mean over its scratch runs; at least a rollout): tasks whose scratch costs
+    # differ tenfold, as MT10's do, are raced at comparable points of their learning (null: off)
+    first_rung_share: float | None = checked(None, within(0, 1, "(]", " or null (off)"))
     factor: float = checked(2.0, Check(lambda v: v > 1, "{key}={value} must be > 1 (the rungs grow geometrically)"))
     vs_scratch: bool = True  # an arm below the target's scratch curve at a rung stops too
     # seeds raced at first; an edge's other seeds are measured once the tree needs it

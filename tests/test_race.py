@@ -329,3 +329,19 @@ def test_an_extra_seed_runs_to_its_end_and_says_why(tiny_scratch_store, tmp_path
     seeded = [r for r in load_records(store)[0] if r.base != SCRATCH and r.seed == 1]
     assert len(seeded) == 1, "the budget of one env step allows one extra run"
     assert seeded[0].outcome not in ("paused", OUTRUN) and "extra seed" in seeded[0].scheduled_by
+
+
+def test_each_targets_first_rung_can_be_a_share_of_its_scratch_cost(tiny_scratch_store) -> None:
+    from skill_builder.config import RaceConfig
+    from skill_builder.learn.jobs import scratch_cost
+    from skill_builder.learn.race import first_rung
+
+    from .conftest import tiny_settings
+
+    settings = tiny_settings(tiny_scratch_store)
+    cost = scratch_cost(settings, "reach-v3")  # the tiny run never reached 0.9: its steps, censored
+    assert cost == 5000
+    assert first_rung(settings, "reach-v3", RaceConfig(first_rung=3000)) == 3000
+    assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.5)) == 2500
+    assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.05)) == 1000  # a rollout at least
+    assert first_rung(settings, "window-open-v3", RaceConfig(first_rung=3000, first_rung_share=0.5)) == 3000

@@ -23,6 +23,7 @@ race resumes: the runs already at a rung are reused and the same decisions are t
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -31,7 +32,7 @@ import pandas as pd
 from skill_builder.config import RaceConfig
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.learn.dispatch import Dispatcher, RunKey, Want, clonable
-from skill_builder.learn.jobs import Settings
+from skill_builder.learn.jobs import Settings, scratch_cost
 from skill_builder.learn.matrix import ensure_scratch
 from skill_builder.plan.costs import edge_costs, fill_scratch
 from skill_builder.plan.curriculum import Curriculum, plan
@@ -60,6 +61,7 @@ class Race:
     seed: int
     alive: list[str]
     stops: dict[str, tuple[int | None, str]] = field(default_factory=dict)  # base -> (steps or None: its end, why)
+    at: float = 0.0  # its current rung (0: not started, the first is `first_rung`)
 
 
 Key = Callable[[str, str, int], RunKey]  # (base as recorded, target, seed) -> the run that measures it
@@ -169,19 +171,32 @@ def add_seeds(dispatcher: Dispatcher, rule: SeedRule, extra: Extra, tree_runs: T
         verify(dispatcher, tree_runs, extra.key)
 
 
+def first_rung(settings: Settings, target: str, cfg: RaceConfig) -> float:
+    """The first rung of `target`'s race: `race.first_rung`, or with `race.first_rung_share` that
+    share of the target's scratch cost (at least one rollout; `first_rung` without scratch runs)."""
+    cost = scratch_cost(settings, target) if cfg.first_rung_share is not None else None
+    if cost is None:
+        return float(cfg.first_rung)
+    rollout = settings.ppo.n_envs * settings.ppo.n_steps
+    return float(max(rollout, math.ceil(cfg.first_rung_share * cost)))
+
+
 def run_races(dispatcher: Dispatcher, races: list[Race], cfg: RaceConfig, key: Key) -> None:
-    """Run every race from rung to rung until none has an arm left (`key`: an arm's run)."""
+    """Run every race from rung to rung until none has an arm left (`key`: an arm's run); each
+    race's rungs start at its own first rung (`first_rung`) and grow by `race.factor`."""
     settings = dispatcher.settings
-    at = float(cfg.first_rung)
+    for r in races:
+        r.at = r.at or first_rung(settings, r.target, cfg)
     while any(r.alive for r in races):
-        _advance(dispatcher, [(b, r.target, r.seed, int(at)) for r in races for b in r.alive], key)
+        _advance(dispatcher, [(b, r.target, r.seed, int(r.at)) for r in races for b in r.alive], key)
         for r in races:
-            _decide(settings, r, int(at), cfg)
+            if r.alive:
+                _decide(settings, r, int(r.at), cfg)
         stops = [(b, r.target, r.seed, steps) for r in races for b, (steps, _) in r.stops.items()]
         _advance(dispatcher, stops, key)
         for r in races:
             _mark_outrun(settings, r)
-        at *= cfg.factor
+            r.at *= cfg.factor
 
 
 def log_spent(settings: Settings, seeds: list[int], pairs: int) -> None:
