@@ -6,6 +6,7 @@ and analysis/ for what reads records); nothing depends on the working directory.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from functools import partial
 from pathlib import Path
@@ -125,8 +126,11 @@ def _summarised(record: Any, tracker: Tracker, scratch_cost: float | None = None
 
 
 def mode_matrix(cfg: DictConfig) -> None:
-    """Aggregate every record of the store into the per-pair table and the C, A and expected-cost matrices."""
+    """Aggregate every record of the store into the per-pair table and the C, A and expected-cost
+    matrices; with `matrix_schedule=race`, race the matrix first (what the optimal tree needs)."""
     store, tasks, threshold = Path(cfg.store), list(cfg.task_set.tasks), float(cfg.budget.threshold)
+    if cfg.matrix_schedule == "race":
+        _race_matrix(cfg)
     records, problems = load_records(store)
     if not records:
         raise UserError(f"no run records in {store}/runs; run mode=train and mode=transfer first")
@@ -137,6 +141,17 @@ def mode_matrix(cfg: DictConfig) -> None:
     if problems:
         print(f"\nskipped {len(problems)} unreadable record(s): " + "; ".join(str(p) for p, _ in problems))
     print(f"\nwrote {store}/matrix/costs.csv, ratios.csv, counts.csv, expected.csv, pairs.csv ({len(records)} records)")
+
+
+def _race_matrix(cfg: DictConfig) -> None:
+    """Measure the store's matrix by racing (learn/race.py), `jobs` runs at a time, resumable."""
+    from skill_builder.learn.dispatch import Dispatcher
+    from skill_builder.learn.race import ensure_race
+
+    settings = dataclasses.replace(_settings(cfg), force=False)  # a matrix's runs are reused, never forced
+    dispatcher = Dispatcher(settings, {**tracking(cfg), "config": to_container(cfg)}, int(cfg.jobs))
+    race = OmegaConf.to_object(cfg.race)
+    ensure_race(dispatcher, list(cfg.matrix_seeds), race, str(cfg.curriculum.cost_model))
 
 
 def _cap_savings(cfg: DictConfig, records: list[Any]) -> dict[str, Any] | None:

@@ -345,3 +345,19 @@ def test_each_targets_first_rung_can_be_a_share_of_its_scratch_cost(tiny_scratch
     assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.5)) == 2500
     assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.05)) == 1000  # a rollout at least
     assert first_rung(settings, "window-open-v3", RaceConfig(first_rung=3000, first_rung_share=0.5)) == 3000
+
+
+@pytest.mark.slow
+def test_matrix_mode_races_the_matrix_when_asked(tiny_scratch_store, tmp_path) -> None:
+    """`mode=matrix matrix_schedule=race` measures by racing, then writes the matrices; no continual run."""
+    from skill_builder.store.layout import run_dirs
+
+    from .conftest import TINY, cli_in_process, copy_store
+
+    store = copy_store(tiny_scratch_store, tmp_path / "store")
+    args = ("mode=matrix", "task_set=pair", *TINY, "matrix_schedule=race", "race.first_rung=2000", f"store={store}")
+    result = cli_in_process(*args)
+    assert result.returncode == 0, result.stderr
+    transfers = [d for d in run_dirs(store) if not d.parent.name.startswith("scratch__")]
+    assert len(transfers) == 2 and (store / "matrix" / "expected.csv").exists()
+    assert not (store / "continual").exists()

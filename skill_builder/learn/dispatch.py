@@ -18,9 +18,16 @@ from typing import Any
 from joblib import Parallel, delayed
 
 from skill_builder.env.tasks import SCRATCH
-from skill_builder.learn.jobs import Settings, run_library_transfer, run_scratch, run_transfer, scratch_reached
+from skill_builder.learn.jobs import (
+    Settings,
+    base_skill_kept,
+    run_library_transfer,
+    run_scratch,
+    run_transfer,
+    scratch_reached,
+)
 from skill_builder.learn.progress import Progress, measured_rate
-from skill_builder.store.layout import run_dir
+from skill_builder.store.layout import has_record, run_dir
 from skill_builder.store.records import RunRecord, load_records, short_of
 from skill_builder.tracking import Tracker
 
@@ -152,9 +159,13 @@ class Dispatcher:
 
 
 def clonable(settings: Settings, base: str, seed: int) -> bool:
-    """Whether a transfer of seed `seed` may clone the store's scratch skill of `base` (it
-    reached the threshold, unless `transfer.allow_failed_base`)."""
-    return settings.transfer.allow_failed_base or scratch_reached(settings, base, settings.base_seed(seed))
+    """Whether a transfer of seed `seed` may clone the store's scratch skill of `base`: it
+    reached the threshold (unless `transfer.allow_failed_base`), and its skill is in the store."""
+    want = settings.base_seed(seed)
+    if not has_record(run_dir(settings.store, SCRATCH, base, want)):
+        return settings.transfer.allow_failed_base
+    reached = settings.transfer.allow_failed_base or scratch_reached(settings, base, want)
+    return reached and base_skill_kept(settings, base, want)
 
 
 def drop_failed_bases(settings: Settings, keys: list[RunKey]) -> list[RunKey]:
@@ -162,7 +173,11 @@ def drop_failed_bases(settings: Settings, keys: list[RunKey]) -> list[RunKey]:
     (one warning per base skill), unless `transfer.allow_failed_base`."""
     failed = sorted({(k.base, k.seed) for k in keys if k.kind == "transfer" and not clonable(settings, k.base, k.seed)})
     for base, seed in sorted({(b, settings.base_seed(s)) for b, s in failed}):
-        log.warning("base %s seed %d never reached the threshold: its transfers are not run", base, seed)
+        log.warning(
+            "base %s seed %d never reached the threshold, or its skill is not in the store: its transfers are not run",
+            base,
+            seed,
+        )
     return [k for k in keys if (k.base, k.seed) not in failed or k.kind != "transfer"]
 
 

@@ -297,6 +297,20 @@ def scratch_reached(settings: Settings, task: str, seed: int) -> bool:
     return threshold_skill(read_record(directory), settings.budget.threshold) is not None
 
 
+def base_skill_kept(settings: Settings, task: str, seed: int) -> bool:
+    """Whether the store holds the skill a transfer would clone from the scratch run of `task`
+    and `seed` (its threshold snapshot, or with `transfer.allow_failed_base` its final skill):
+    records copied in without their skills are costs and references, not bases."""
+    directory = run_dir(settings.store, SCRATCH, task, seed)
+    if not has_record(directory):
+        return False
+    record = read_record(directory)
+    skill_id = threshold_skill(record, settings.budget.threshold)
+    if skill_id is None and settings.transfer.allow_failed_base:
+        skill_id = record.skill
+    return skill_id is not None and (settings.library.root / skill_id / "meta.json").exists()
+
+
 def run_library_transfer(settings: Settings, skill: Any, target: str, seed: int, tracker: Any = None) -> RunRecord:
     """Clone a held skill (learn.library.LibrarySkill) and fine-tune it on `target` (transfer
     seed `seed`), recorded under the base label `<task>@<key>`, unless already done."""

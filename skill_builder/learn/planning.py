@@ -146,9 +146,7 @@ class ContinualPlan:
             return plan_
         dispatcher = Dispatcher(replace(settings, force=False), tracking, jobs)
         plan_.weights, plan_.measured = _measure(dispatcher, options, start)
-        # a matrix file's runs are not in this store: its cost is not known here
-        seeds = options.matrix_seeds
-        plan_.basis = [] if options.matrix else plan_basis(settings.store, options.rule, settings.tasks, seeds)
+        plan_.basis = _basis(settings, options)
         plan_.first, plan_.prediction = plan_.forecast()
         return plan_
 
@@ -234,6 +232,16 @@ class ContinualPlan:
         if options.matrix is None and options.draws > 0:
             plan_.prediction = plan_.predict()
         return plan_
+
+
+def _basis(settings: Settings, options: PlanOptions) -> list[dict[str, Any]]:
+    """The store runs the weights stand on (store/accounting.py): a matrix file of this store's
+    (`<store>/matrix/...`, written by `mode=matrix`) stands on the store's runs of the matrix seeds;
+    one from elsewhere on runs this store does not hold, so none are counted."""
+    matrix = options.matrix
+    if matrix is not None and not Path(matrix).resolve().is_relative_to(Path(settings.store).resolve()):
+        return []
+    return plan_basis(settings.store, options.rule, settings.tasks, options.matrix_seeds)
 
 
 def _measure(dispatcher: Dispatcher, options: PlanOptions, start: Start) -> tuple[pd.DataFrame, dict[str, Any] | None]:
