@@ -8,6 +8,10 @@
 #                  every frontier threshold (0.80-0.95)
 #   matrix         every ordered pair, transfer seed k cloning the seed-k scratch skill (MATRIX_SEEDS),
 #                  then the matrices (`mode=matrix`: C, A, p, the expected costs)
+#   race           the matrix raced instead (`mode=matrix matrix_schedule=race`, RACE_JOBS runs at
+#                  a time, default 2): only what the optimal tree needs, then the matrices
+#   plan           the optimal plan and its predictive distribution on the store's records
+#                  (`mode=plan`), before the continual runs
 #   continual      continual runs of every rule (RULES) and seed (SEEDS), planned on the store's
 #                  records (the experiment's cost model) unless COST_MODEL / PLAN_MATRIX say otherwise
 #   ablations      one store each under <store>/ablations/ that sees the main store's scratch runs
@@ -25,6 +29,8 @@
 #   PY             the interpreter (default .venv/bin/python)
 #   LAUNCH         the launcher overrides of every sweep (default none: Hydra's basic launcher)
 #   SEEDS          scratch and continual seeds (default 0,1,2)
+#   STOP_AT        where the scratch stage's runs stop (default 0.95, for the frontier; empty: at
+#                  the threshold)
 #   MATRIX_SEEDS   the matrix's base seeds (default: the experiment's matrix_seeds)
 #   RULES          the continual stage's curricula (default optimal,pessimal,random,scratch;
 #                  empty: the experiment's curriculum)
@@ -41,7 +47,7 @@
 # EXP and LAUNCH are split into words on purpose: each holds several overrides.
 set -euo pipefail
 
-STAGES="scratch matrix continual ablations out_of_sample report skills"
+STAGES="scratch matrix race plan continual ablations out_of_sample report skills"
 
 # Everything runs inside main: bash parses the whole function first, so editing this file
 # while a study is running cannot change what the running instance does.
@@ -93,12 +99,21 @@ side_store() {
 }
 
 stage_scratch() {
-  run $PY -m skill_builder -m $EXP sweep=scratch "seed=$SEEDS" budget.stop_at=0.95 $LAUNCH
+  local stop_at=${STOP_AT-0.95}
+  run $PY -m skill_builder -m $EXP sweep=scratch "seed=$SEEDS" ${stop_at:+"budget.stop_at=$stop_at"} $LAUNCH
 }
 
 stage_matrix() {
   run $PY -m skill_builder -m $EXP sweep=pairs "seed=$MATRIX_SEEDS" budget.stop_at=0.95 $LAUNCH
   run $PY -m skill_builder $EXP mode=matrix
+}
+
+stage_race() {
+  run $PY -m skill_builder $EXP mode=matrix matrix_schedule=race "jobs=${RACE_JOBS:-2}"
+}
+
+stage_plan() {
+  run $PY -m skill_builder $EXP mode=plan curriculum=optimal
 }
 
 stage_continual() {

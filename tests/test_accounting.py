@@ -56,8 +56,9 @@ def test_the_matrix_rules_count_every_run_their_plan_stood_on_once(tmp_path) -> 
         "runs/scratch__b/seed1": 201,
         "runs/a__b/seed0": 50,
         "runs/b__a/seed0": 300,
-        "runs/a@k1__b/seed0": 40,
-    }
+    }  # not a@k1 -> b: a transfer from a skill another run held
+    held = plan_basis(store, "optimal", ["a", "b"], [0, 1], labels=["a@k1"])
+    assert {b["run_dir"] for b in held} == set(names) | {"runs/a@k1__b/seed0"}
     # seed 0's run: a from scratch (a copy of the store's run of seed 0), b from a
     summary = _summary(
         "optimal",
@@ -69,7 +70,7 @@ def test_the_matrix_rules_count_every_run_their_plan_stood_on_once(tmp_path) -> 
     )
     spent, total, basis = end_to_end(summary, store)
     assert total == summary.totals.env_steps + sum(names.values()) - 100  # the copied scratch run once
-    assert spent == total - summary.totals.env_steps and len(basis) == 7
+    assert spent == total - summary.totals.env_steps and len(basis) == 6
     # seed 5 copies no basis run: its scratch run is not one the plan was built on
     other = _summary(
         "optimal",

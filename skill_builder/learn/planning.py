@@ -146,7 +146,7 @@ class ContinualPlan:
             return plan_
         dispatcher = Dispatcher(replace(settings, force=False), tracking, jobs)
         plan_.weights, plan_.measured = _measure(dispatcher, options, start)
-        plan_.basis = _basis(settings, options)
+        plan_.basis = _basis(settings, options, [b.label for b in start.bases.values()])
         plan_.first, plan_.prediction = plan_.forecast()
         return plan_
 
@@ -234,14 +234,14 @@ class ContinualPlan:
         return plan_
 
 
-def _basis(settings: Settings, options: PlanOptions) -> list[dict[str, Any]]:
+def _basis(settings: Settings, options: PlanOptions, labels: list[str]) -> list[dict[str, Any]]:
     """The store runs the weights stand on (store/accounting.py): a matrix file of this store's
     (`<store>/matrix/...`, written by `mode=matrix`) stands on the store's runs of the matrix seeds;
     one from elsewhere on runs this store does not hold, so none are counted."""
     matrix = options.matrix
     if matrix is not None and not Path(matrix).resolve().is_relative_to(Path(settings.store).resolve()):
         return []
-    return plan_basis(settings.store, options.rule, settings.tasks, options.matrix_seeds)
+    return plan_basis(settings.store, options.rule, settings.tasks, options.matrix_seeds, labels)
 
 
 def _measure(dispatcher: Dispatcher, options: PlanOptions, start: Start) -> tuple[pd.DataFrame, dict[str, Any] | None]:

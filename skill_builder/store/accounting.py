@@ -3,7 +3,8 @@
 The paper counts the continual run alone (`totals.env_steps`). End to end adds the runs of the
 store its plan was built on (`plan_basis`): for the rules that plan on the matrix (optimal,
 pessimal, random_informed) every scratch run of the matrix seeds and every transfer among the
-task set's tasks (from the race, the extra seeds, an initial library's skills); for `random`
+task set's tasks (from the race, the extra seeds, and the skills of the run's initial library,
+not those other runs held); for `random`
 the scratch runs of the matrix seeds (its rejection rule's references); for `scratch` nothing,
 and for `online` nothing either (its probes and arms are its own run). A basis run is counted
 once, whole; a scratch attempt that copied one of them (learn/continual.py reuses the store's
@@ -32,23 +33,30 @@ def _base_task(base: str) -> str:
     return base.split("@", 1)[0]
 
 
-def used_by(rule: str, record: RunRecord, tasks: Sequence[str], seeds: Sequence[int]) -> bool:
-    """Whether a plan of `rule` on `tasks` with matrix seeds `seeds` was built on `record`."""
+def used_by(
+    rule: str, record: RunRecord, tasks: Sequence[str], seeds: Sequence[int], labels: Sequence[str] = ()
+) -> bool:
+    """Whether a plan of `rule` on `tasks` with matrix seeds `seeds` (and the held skills
+    `labels`, `<task>@<key>`) was built on `record`."""
     if record.outcome == "paused" or record.task not in tasks:
         return False
     if record.base == SCRATCH:
         return rule in (*ON_THE_MATRIX, *ON_REFERENCES) and record.seed in seeds
+    if "@" in record.base and record.base not in labels:
+        return False  # a transfer from a skill another run held (an online arm, another library)
     base = _base_task(record.base)
     return rule in ON_THE_MATRIX and base in tasks and base != record.task
 
 
-def plan_basis(store: Path, rule: str, tasks: Sequence[str], seeds: Sequence[int]) -> list[dict[str, Any]]:
+def plan_basis(
+    store: Path, rule: str, tasks: Sequence[str], seeds: Sequence[int], labels: Sequence[str] = ()
+) -> list[dict[str, Any]]:
     """The runs of `store` a plan of `rule` was built on (module docstring), each with its env
     steps and its folder relative to the store."""
     out = []
     for folder in run_dirs(store):
         record = read_record(folder)
-        if used_by(rule, record, tasks, seeds):
+        if used_by(rule, record, tasks, seeds, labels):
             kind = SCRATCH if record.base == SCRATCH else "transfer"
             out.append({"run_dir": str(folder.relative_to(store)), "kind": kind, "env_steps": int(record.env_steps)})
     return out
