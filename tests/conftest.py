@@ -8,10 +8,14 @@ import contextlib
 import io
 import logging
 import os
+import random
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
@@ -88,6 +92,28 @@ def cli(*args: str, timeout: float = 600, env: dict[str, str] | None = None) -> 
         cwd="/",
         env=full_env,
     )
+
+
+def kill_9_once(
+    args: list[str], ready: Callable[[], bool], why: str, timeout: float = 300, jitter: float = 0.0
+) -> None:
+    """Start `python -m skill_builder ARGS` in a process group of its own, wait until `ready()`
+    (failing with `why` if the run ends or `timeout` passes first), then after a random moment of
+    up to `jitter` seconds kill the whole group with SIGKILL."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "skill_builder", *args],
+        cwd="/",
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + timeout
+    while not ready():
+        assert proc.poll() is None and time.time() < deadline, why
+        time.sleep(0.1)
+    time.sleep(random.uniform(0.0, jitter))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
 
 
 def cli_in_process(*args: str, cwd: str | Path = "/") -> subprocess.CompletedProcess:

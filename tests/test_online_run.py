@@ -2,12 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import random
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -17,7 +11,7 @@ from skill_builder.store.layout import run_dir
 from skill_builder.store.records import read_record, write_record
 from skill_builder.store.summary import ContinualSummary, read_summary
 
-from .conftest import TINY, cli, cli_in_process, copy_store
+from .conftest import TINY, cli, cli_in_process, copy_store, kill_9_once
 
 # the tasks in the pair's order: reach-v3, then drawer-close-v3, whose probe is reach-v3's skill;
 # a probe is the transfer's 1,000-step warm-up (TINY), the rungs are at 2,000 and 4,000 env steps
@@ -84,20 +78,12 @@ def test_kill_9_in_an_online_run_reruns_to_the_same_result(online_run, tiny_scra
     _, whole = online_run
     store = _hopeless_store(tiny_scratch_store, tmp_path / "store")
     args = [*ONLINE, f"store={store}"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "skill_builder", *args],
-        cwd="/",
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    deadline = time.time() + 300
-    while not list((store / "runs").glob("reach-v3@*__drawer-close-v3/seed0")):
-        assert proc.poll() is None and time.time() < deadline, "the run ended before its probe began"
-        time.sleep(0.1)
-    time.sleep(random.uniform(0.0, 3.0))  # somewhere in the probe or the race
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+
+    def ready() -> bool:
+        return bool(list((store / "runs").glob("reach-v3@*__drawer-close-v3/seed0")))
+
+    # somewhere in the probe or the race
+    kill_9_once(args, ready, "the run ended before its probe began", jitter=3.0)
     result = cli(*args)
     assert result.returncode == 0, result.stderr
     again = read_summary(store / "continual" / "online" / "seed0")

@@ -3,9 +3,6 @@ Determinism: the same seed and config give the same curve and weights."""
 
 from __future__ import annotations
 
-import os
-import random
-import signal
 import subprocess
 import sys
 import time
@@ -19,7 +16,7 @@ from skill_builder.store.files import read_json
 from skill_builder.store.layout import run_dir
 from skill_builder.store.records import read_curve, read_record
 
-from .conftest import TINY, cli, cli_in_process, prime_random_returns
+from .conftest import TINY, cli, cli_in_process, kill_9_once, prime_random_returns
 
 LONG = [
     "mode=train",
@@ -38,22 +35,10 @@ def test_kill_9_then_rerun_resumes_a_continuous_run(tiny_scratch_store, store) -
     prime_random_returns(store, tiny_scratch_store)
     args = [*LONG, f"store={store}"]
     directory = run_dir(store, "scratch", "reach-v3", 0)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "skill_builder", *args],
-        cwd="/",
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    deadline = time.time() + 120
-    while not (directory / "checkpoint" / "state.json").exists():
-        assert proc.poll() is None and time.time() < deadline, "run ended before its first checkpoint"
-        time.sleep(0.1)
     # a random moment after the first checkpoint, well before the run's end (6,000 more steps
     # take over a second at the tiny preset's fastest measured rate)
-    time.sleep(random.uniform(0.0, 0.4))
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    ready = (directory / "checkpoint" / "state.json").exists
+    kill_9_once(args, ready, "run ended before its first checkpoint", timeout=120, jitter=0.4)
     assert not (directory / "record.json").exists()
     state = read_json(directory / "checkpoint" / "state.json") if (directory / "checkpoint").exists() else None
     state = state or read_json(directory / "checkpoint.old" / "state.json")
