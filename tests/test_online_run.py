@@ -108,3 +108,23 @@ def test_bad_online_settings_are_one_line_errors(overrides, message, tmp_path) -
     result = cli_in_process(*ONLINE, f"store={tmp_path / 'store'}", *overrides)
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert not (tmp_path / "store").exists()
+
+
+def test_an_online_run_from_a_library_probes_and_races_its_skill(tiny_scratch_store, tmp_path) -> None:
+    """`library=PATH`: reach-v3 is held from step 0, never retrained; drawer-close-v3 is learned
+    with the library's skill probed and raced beside the scratch arm."""
+    from .test_library import make_library
+
+    library, skill_id = make_library(tiny_scratch_store, tmp_path / "library")
+    store = copy_store(tiny_scratch_store, tmp_path / "store", tasks=("drawer-close-v3",))
+    result = cli_in_process(*ONLINE, f"library={library}", f"store={store}", "jobs=2")
+    assert result.returncode == 0, result.stderr
+    summary = read_summary(store / "continual" / "online" / "seed0")
+    reach, drawer = summary.per_task["reach-v3"], summary.per_task["drawer-close-v3"]
+    assert (reach.base, reach.attempts, reach.env_steps, reach.skill) == ("library", [], 0, skill_id)
+    assert not (store / "runs" / "scratch__reach-v3").exists()
+    (probe,) = drawer.probes
+    assert probe["base"] == "reach-v3" and probe["raced"]
+    assert [a.base for a in drawer.attempts] == ["reach-v3", "scratch"]
+    assert summary.totals.library_tasks == 1 and summary.order == ["reach-v3", "drawer-close-v3"]
+    assert summary.totals.env_steps == drawer.env_steps == sum(a.env_steps for a in drawer.attempts)
