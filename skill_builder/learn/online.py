@@ -137,6 +137,15 @@ def _begin(settings: Settings, rule: OnlineConfig, seed: int, start: Start, root
     held = {t: own_skill(library, t, sid) for t, sid in start.skills.items() if t in start.bases}
     run = _Run(settings, rule, seed, root, dispatcher, library, held, dict(start.learned), dict(start.reached))
     run.results = dict(start.earlier)
+    for task in [t for t in start.learned if t not in start.earlier]:  # M_0's: held from step 0
+        skill = library.get(start.skills[task])
+        run.results[task] = TaskResult(
+            base=LIBRARY,
+            reached_threshold=start.reached[task],
+            skill=skill.id,
+            success_when_stored=skill.meta.get("success_rate"),
+            source=skill.meta.get("source"),
+        )
     return run
 
 
