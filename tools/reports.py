@@ -21,6 +21,7 @@ REPORTS = {
     "results/study_v2": ["experiment=study_v2"],
     "results/study_small": ["experiment=study_small"],
     "results/demo_prediction": ["store=results/demo_prediction"],
+    "results/study_v2_online": ["experiment=study_v2", "store=results/study_v2_online"],
 }
 
 

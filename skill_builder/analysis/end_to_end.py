@@ -95,6 +95,13 @@ def shared_runs(summaries: list[ContinualSummary], store: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["rules", "runs", "env_steps"])
 
 
+def _detectable(value: float) -> str:
+    """A detectable ratio as the table shows it: none when even a ratio near 0 is out of reach."""
+    if not np.isfinite(value):
+        return "n/a"
+    return f"{value:.2f}" if value > 0 else "none (too few pairs)"
+
+
 def markdown(axes: pd.DataFrame, shared: pd.DataFrame) -> list[str]:
     """The report's section: both axes per rule, then the shared runs."""
 
@@ -113,9 +120,7 @@ def markdown(axes: pd.DataFrame, shared: pd.DataFrame) -> list[str]:
             "end to end / scratch, paired [95% CI]": _ci(
                 r.end_to_end_ratio, r.end_to_end_ratio_lo, r.end_to_end_ratio_hi, ratio
             ),
-            "detectable at 80% power": ratio(getattr(r, "detectable", np.nan))
-            if np.isfinite(getattr(r, "detectable", np.nan))
-            else "n/a",
+            "detectable at 80% power": _detectable(getattr(r, "detectable", np.nan)),
             "runs its plan stood on": r.basis_runs,
         }
         for r in axes.itertuples(index=False)

@@ -24,9 +24,14 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 
-from skill_builder.config import RULES  # the rules: config.Rule's values (the report and the figures use them)
+from skill_builder.config import RULES as ALL_RULES
+from skill_builder.config import Rule
 from skill_builder.env.tasks import SCRATCH
 from skill_builder.errors import UserError
+
+# the rules a tree is planned by: config.Rule's values but `online`, which decides as it learns
+# (the report and the figures use them)
+RULES = tuple(r for r in ALL_RULES if r != Rule.online)
 
 _Usable = Callable[[str, str], bool]  # (base, target) -> may this edge be chosen?
 
