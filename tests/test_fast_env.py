@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from skill_builder.config import PPOConfig
-from skill_builder.env import fast_env
+from skill_builder.env import fast_env, fast_step
 from skill_builder.env.meta_world import MetaWorldTask, env_factories
 from skill_builder.rl.ppo import LeanPPO
 from skill_builder.rl.training import ppo_kwargs
@@ -112,7 +112,7 @@ def test_the_fast_paths_are_switched_on_for_every_env_built() -> None:
     assert other._env.model.body_pos[1, 0] != one._env.model.body_pos[1, 0]
     assert fast_env.scipy_conversion_usable()  # this scipy's layout: CI fails if a new one changes it
     assert sawyer_reach_v3.Rotation is fast_env.FastRotation
-    assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_env._combined_obs_no_goal
+    assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_step.combined_obs_no_goal
 
 
 def test_shallow_info_vec_env_steps_like_dummy_vec_env() -> None:

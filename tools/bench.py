@@ -578,11 +578,11 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
 # (category, function names, path suffix): the outermost matching frame takes the time of its whole subtree.
 PROFILE_RULES = (
     ("PPO update (PPO.train)", {"train"}, "stable_baselines3/ppo/ppo.py"),
-    ("PPO update (PPO.train)", {"train"}, "skill_builder/ppo.py"),
+    ("PPO update (PPO.train)", {"train"}, "skill_builder/rl/ppo.py"),
     ("env stepping (VecEnv step/reset)", {"step", "reset"}, "stable_baselines3/common/vec_env/base_vec_env.py"),
     ("env stepping (VecEnv step/reset)", {"reset"}, "stable_baselines3/common/vec_env/vec_normalize.py"),
     ("policy forward", {"forward", "predict_values", "predict", "_predict"}, "stable_baselines3/common/policies.py"),
-    ("policy forward", {"_forward"}, "skill_builder/ppo.py"),
+    ("policy forward", {"_forward"}, "skill_builder/rl/ppo.py"),
     ("callbacks", {"on_step", "on_rollout_start", "on_rollout_end"}, "stable_baselines3/common/callbacks.py"),
     ("rollout buffer", {"add", "compute_returns_and_advantage", "reset"}, "stable_baselines3/common/buffers.py"),
     ("other, inside learn", {"learn"}, "stable_baselines3/common/on_policy_algorithm.py"),
@@ -593,11 +593,11 @@ PROFILE_RULES = (
 PROFILE_DETAILS = (
     ("env: Meta-World + Monitor (Monitor.step/reset)", {"step", "reset"}, "stable_baselines3/common/monitor.py"),
     ("env: MuJoCo mj_step (anywhere, setup included)", {"PyCapsule.mj_step", "mj_step"}, ""),
-    ("setup: make_training_env", {"make_training_env"}, "skill_builder/training.py"),
-    ("setup: build_model", {"build_model"}, "skill_builder/training.py"),
+    ("setup: make_training_env", {"make_training_env"}, "skill_builder/rl/training.py"),
+    ("setup: build_model", {"build_model"}, "skill_builder/rl/training.py"),
     ("setup: torch._dynamo import (in Adam)", {"<module>"}, "torch/_dynamo/__init__.py"),
-    ("saving: SkillLibrary.save", {"save"}, "skill_builder/skills.py"),
-    ("saving: write_record", {"write_record"}, "skill_builder/records.py"),
+    ("saving: SkillLibrary.save", {"save"}, "skill_builder/store/skills.py"),
+    ("saving: write_record", {"write_record"}, "skill_builder/store/records.py"),
 )
 
 
@@ -636,8 +636,9 @@ def time_breakdown(root: Any) -> dict[str, float]:
     return {name: totals.get(name, 0.0) for name in order}
 
 
-def run_profile(task: str, steps: int) -> None:
-    """A short train_run under pyinstrument; writes the profile (text and HTML) and prints the top entries."""
+def run_profile(task: str, steps: int, preset: str = "default") -> None:
+    """A short train_run (PPO preset `preset`) under pyinstrument; writes the profile (text and HTML) and prints
+    the top entries."""
     from pyinstrument import Profiler
 
     _preimport()
@@ -647,7 +648,7 @@ def run_profile(task: str, steps: int) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     profiler = Profiler(interval=0.001)
     with tempfile.TemporaryDirectory(prefix="sb-bench-") as tmp:
-        spec = _bench_spec(task, steps, 0, Path(tmp))
+        spec = _bench_spec(task, steps, 0, Path(tmp), preset=preset)
         t0 = time.perf_counter()
         profiler.start()
         record = train_run(spec, tracker=None)
@@ -659,7 +660,7 @@ def run_profile(task: str, steps: int) -> None:
     tree = profiler.output_text(unicode=True, color=False, show_all=False)  # the HTML profile has every frame
     flat = profiler.output_text(unicode=True, color=False, flat=True, flat_time="self")
     total = root.time if root is not None else wall
-    lines = [f"profile of train_run({task}, {record.env_steps:,} env steps): {wall:.1f} s, "]
+    lines = [f"profile of train_run({task}, ppo={preset}, {record.env_steps:,} env steps): {wall:.1f} s, "]
     lines[0] += f"{record.env_steps / wall:.0f} steps/s under the profiler"
     lines += ["", "time by category (outermost matching frame; seconds, share of the profiled time):"]
     lines += [f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}" for name, sec in breakdown.items()]
@@ -669,7 +670,8 @@ def run_profile(task: str, steps: int) -> None:
             sec = outermost_time(root, functions, suffix)
             lines.append(f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}")
     summary = "\n".join(lines)
-    text_path, html_path = out_dir / f"profile-{task}.txt", out_dir / f"profile-{task}.html"
+    stem = f"profile-{task}" if preset == "default" else f"profile-{task}-{preset}"
+    text_path, html_path = out_dir / f"{stem}.txt", out_dir / f"{stem}.html"
     text_path.write_text(f"{summary}\n\n== call tree ==\n{tree}\n== flat, by self time ==\n{flat}")
     html_path.write_text(profiler.output_html())
     print(summary)
@@ -825,7 +827,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--presets", nargs="+", metavar="PPO", help="the train rate of these conf/ppo presets, paired")
     parser.add_argument("--rounds", type=int, default=2, help="rounds of --presets")
-    parser.add_argument("--ppo", default="default", help=argparse.SUPPRESS)
+    parser.add_argument("--ppo", default="default", help="the conf/ppo preset of --profile")
     parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
@@ -846,7 +848,7 @@ def main(argv: list[str] | None = None) -> None:
         run_lean(args.tasks[0], args.steps or TRAIN_STEPS, args.lean, args.out.resolve().with_name("lean.json"))
         return
     if args.profile:
-        run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS))
+        run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS), args.ppo)
         return
     steps = args.steps or (QUICK_STEPS if args.quick else TRAIN_STEPS)
     raw_steps = args.raw_steps or (QUICK_STEPS if args.quick else RAW_STEPS)

@@ -133,39 +133,6 @@ class FastRotation(Rotation):
 _SCIPY_ROTATION = Rotation
 
 
-def _combined_obs_no_goal(self: Any) -> np.ndarray:
-    """SawyerXYZEnv._get_curr_obs_combined_no_goal with slices for its split / hstack copies."""
-    pos_hand = self.get_endeff_pos()
-    finger_right, finger_left = self.data.body("rightclaw"), self.data.body("leftclaw")
-    gripper_distance_apart = np.clip(np.linalg.norm(finger_right.xpos - finger_left.xpos) / 0.1, 0.0, 1.0)
-    obj_pos = self._get_pos_objects()
-    obj_quat = self._get_quat_objects()
-    n_objects = len(obj_pos) // 3
-    assert len(obj_pos) % 3 == 0 and len(obj_quat) % 4 == 0 and len(obj_quat) // 4 == n_objects
-    obs = np.zeros(4 + self._obs_obj_max_len)
-    obs[:3] = pos_hand
-    obs[3] = gripper_distance_apart
-    for k in range(n_objects):
-        obs[4 + 7 * k : 7 + 7 * k] = obj_pos[3 * k : 3 * k + 3]
-        obs[7 + 7 * k : 11 + 7 * k] = obj_quat[4 * k : 4 * k + 4]
-    return obs
-
-
-def _touching_object(self: Any, object_geom_id: int) -> bool:
-    """SawyerXYZEnv.touching_object: the pads' contact forces with the object, summed in contact
-    order as there (the same float additions), without a Python loop over every contact."""
-    contacts = self.data.contact
-    geom1, geom2, efc_address = contacts.geom1, contacts.geom2, contacts.efc_address
-    with_object = (geom1 == object_geom_id) | (geom2 == object_geom_id)
-    forces = self.data.efc_force
-    total = []
-    for pad in ("leftpad_geom", "rightpad_geom"):
-        pad_id = self.data.geom(pad).id
-        matching = with_object & ((geom1 == pad_id) | (geom2 == pad_id))
-        total.append(sum(forces[efc_address[matching]].tolist()))
-    return total[0] > 0 and total[1] > 0
-
-
 @functools.cache
 def _compiled(path: str, mtime_ns: int) -> mujoco.MjModel:
     """The model compiled from the XML file at `path` (as it was at `mtime_ns`); never handed out."""
@@ -198,21 +165,44 @@ def install() -> None:
         enable()
 
 
+def _patches() -> dict[str, Any]:
+    """SawyerXYZEnv's attributes the fast paths replace, and what replaces them."""
+    from skill_builder.env import fast_step
+
+    return {
+        "_get_curr_obs_combined_no_goal": fast_step.combined_obs_no_goal,
+        "_get_obs": fast_step.get_obs,
+        "touching_object": fast_step.touching_object,
+        "step": fast_step.step,
+        "set_xyz_action": fast_step.set_xyz_action,
+        "_set_pos_site": fast_step.set_pos_site,
+        "tcp_center": property(fast_step.tcp_center),
+        "get_body_com": fast_step.get_body_com,  # inherited from gymnasium's MujocoEnv
+        "_initialize_simulation": _initialize_simulation,  # inherited too: it only compiles the XML
+    }
+
+
 def enable() -> None:
-    """Switch Meta-World's observation onto the exact fast paths (idempotent)."""
+    """Switch Meta-World's observation, step and reward helpers onto the exact fast paths (idempotent)."""
     _state["wanted"] = True
     if _state["enabled"]:
         return
     from metaworld.sawyer_xyz_env import SawyerXYZEnv
+    from metaworld.utils import reward_utils
+
+    from skill_builder.env import fast_step
 
     originals = _state["originals"]
-    originals["combined"] = SawyerXYZEnv.__dict__["_get_curr_obs_combined_no_goal"]
-    originals["touching"] = SawyerXYZEnv.__dict__["touching_object"]
-    SawyerXYZEnv._get_curr_obs_combined_no_goal = _combined_obs_no_goal
-    SawyerXYZEnv.touching_object = _touching_object
-    originals["simulation"] = SawyerXYZEnv.__dict__.get("_initialize_simulation")
-    if originals["simulation"] is None:  # inherited from gymnasium's MujocoEnv: only compiles the XML
-        SawyerXYZEnv._initialize_simulation = _initialize_simulation
+    originals["class"] = {}
+    for name, value in _patches().items():
+        original = SawyerXYZEnv.__dict__.get(name)
+        if name in ("get_body_com", "_initialize_simulation") and original is not None:
+            continue  # Meta-World defines its own: leave it
+        originals["class"][name] = original
+        setattr(SawyerXYZEnv, name, value)
+    originals["touching"] = originals["class"]["touching_object"]
+    originals["tolerance"] = reward_utils.tolerance
+    reward_utils.tolerance = fast_step.make_tolerance(reward_utils.tolerance)
     originals["modules"] = _env_modules()
     if scipy_conversion_usable():
         for module in originals["modules"]:
@@ -221,17 +211,20 @@ def enable() -> None:
 
 
 def disable() -> None:
-    """Restore Meta-World's own observation code, also for envs built later."""
+    """Restore Meta-World's own code, also for envs built later."""
     _state["wanted"] = False
     if not _state["enabled"]:
         return
     from metaworld.sawyer_xyz_env import SawyerXYZEnv
+    from metaworld.utils import reward_utils
 
     originals = _state["originals"]
-    SawyerXYZEnv._get_curr_obs_combined_no_goal = originals["combined"]
-    SawyerXYZEnv.touching_object = originals["touching"]
-    if originals["simulation"] is None:
-        del SawyerXYZEnv._initialize_simulation
+    for name, original in originals["class"].items():
+        if original is None:
+            delattr(SawyerXYZEnv, name)
+        else:
+            setattr(SawyerXYZEnv, name, original)
+    reward_utils.tolerance = originals["tolerance"]
     for module in originals["modules"]:
         module.Rotation = _SCIPY_ROTATION
     _state["enabled"] = False

@@ -114,13 +114,15 @@ def make_vec_env(
     goal_seed: int = 0,
     goal_index: int | None = None,
 ):
-    """A DummyVecEnv or SubprocVecEnv of `n_envs` copies of `task` (with the exact fast paths of
-    `fast_env` unless `fast_env.disable()` was called)."""
+    """A DummyVecEnv or SubprocVecEnv of `n_envs` copies of `task`; with the exact fast paths of
+    `fast_env` on (unless `fast_env.disable()` was called), the dummy layout is a
+    `BatchedMetaWorldVecEnv`, which steps all envs in one call with the same bits."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from skill_builder.env import fast_env
+    from skill_builder.env.batched import BatchedMetaWorldVecEnv
 
     factories = env_factories(task, seed, n_envs, goal_seed, goal_index)
     if vec_env == "subproc":
         return SubprocVecEnv(factories, start_method="forkserver")
-    return (fast_env.ShallowInfoDummyVecEnv if fast_env.enabled() else DummyVecEnv)(factories)
+    return (BatchedMetaWorldVecEnv if fast_env.enabled() else DummyVecEnv)(factories)
