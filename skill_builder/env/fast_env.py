@@ -159,6 +159,19 @@ def _env_modules() -> tuple[Any, ...]:
     )
 
 
+@functools.cache
+def _numpy_users() -> tuple[Any, ...]:
+    """Meta-World's env, base env and reward modules, which call numpy as `np` (their norms)."""
+    import metaworld.envs  # noqa: F401  (loads every env module)
+
+    names = ("metaworld.envs.", "metaworld.sawyer_xyz_env", "metaworld.utils.reward_utils")
+    return tuple(
+        module
+        for name, module in list(sys.modules.items())
+        if name.startswith(names) and getattr(module, "np", None) is not None
+    )
+
+
 def install() -> None:
     """Switch the fast paths on unless `disable()` asked for the stock code (every env calls it)."""
     if _state["wanted"]:
@@ -207,6 +220,9 @@ def enable() -> None:
     if scipy_conversion_usable():
         for module in originals["modules"]:
             module.Rotation = FastRotation
+    stand_in = fast_step.numpy_with_fast_norm(fast_step.make_norm(np.linalg.norm))
+    for module in _numpy_users():
+        module.np = stand_in
     _state["enabled"] = True
 
 
@@ -227,6 +243,8 @@ def disable() -> None:
     reward_utils.tolerance = originals["tolerance"]
     for module in originals["modules"]:
         module.Rotation = _SCIPY_ROTATION
+    for module in _numpy_users():
+        module.np = np
     _state["enabled"] = False
 
 

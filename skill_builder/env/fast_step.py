@@ -66,7 +66,8 @@ def combined_obs_no_goal(self: Any) -> np.ndarray:
     """SawyerXYZEnv._get_curr_obs_combined_no_goal: positions by id, slices for its split / hstack."""
     ids, xpos = _ids(self), self.data.xpos
     pos_hand = xpos[ids["body:hand"]]
-    gap = np.linalg.norm(xpos[ids["body:rightclaw"]] - xpos[ids["body:leftclaw"]]) / 0.1
+    diff = xpos[ids["body:rightclaw"]] - xpos[ids["body:leftclaw"]]
+    gap = np.sqrt(diff.dot(diff)) / 0.1  # np.linalg.norm's branch for a 1-D float64 array
     gripper_distance_apart = clip(gap, 0.0, 1.0)
     obj_pos = self._get_pos_objects()
     obj_quat = self._get_quat_objects()
@@ -212,6 +213,41 @@ def _unstable_info() -> dict[str, Any]:
         "obj_to_target": 0.0,
         "unscaled_reward": 0.0,
     }
+
+
+def make_norm(original: Any) -> Any:
+    """np.linalg.norm with a fast path for the 2-norm of a contiguous 1-D float64 array: numpy's own
+    `sqrt(x.dot(x))` (the branch norm takes for it), without its dispatch and checks."""
+
+    def norm(x: Any, ord: Any = None, axis: Any = None, keepdims: bool = False) -> Any:
+        if (
+            type(x) is np.ndarray
+            and x.ndim == 1
+            and x.dtype.type is np.float64
+            and x.flags.c_contiguous
+            and (ord is None or ord == 2)
+            and axis is None
+            and not keepdims
+        ):
+            return np.sqrt(x.dot(x))
+        return original(x, ord, axis, keepdims)
+
+    norm.__wrapped__ = original  # type: ignore[attr-defined]
+    return norm
+
+
+def numpy_with_fast_norm(norm: Any) -> Any:
+    """A stand-in for the `np` module of Meta-World's env modules: numpy's namespace (its own objects,
+    copied once), with a `linalg` whose `norm` is `norm`."""
+    import types
+
+    linalg = types.ModuleType("numpy.linalg")
+    linalg.__dict__.update(np.linalg.__dict__)
+    linalg.norm = norm
+    stand_in = types.ModuleType("numpy")
+    stand_in.__dict__.update(np.__dict__)
+    stand_in.linalg = linalg
+    return stand_in
 
 
 @functools.cache
