@@ -245,7 +245,7 @@ def _measure_train(
     }
 
 
-def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False) -> dict[str, Any]:
+def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False, preset: str = "default") -> dict[str, Any]:
     """Plain SB3 PPO (or, with `lean`, the project's LeanPPO) with the preset's hyperparameters, the same
     VecNormalize'd env and no callbacks."""
     import torch as th
@@ -256,7 +256,7 @@ def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False) -> dict[s
     from skill_builder.rl.ppo import LeanPPO
     from skill_builder.rl.training import ppo_kwargs
 
-    ppo = PPOConfig()
+    ppo = PPOConfig() if preset == "default" else ppo_preset(preset)
     th.set_num_threads(ppo.torch_threads)
     start, t0 = time.time(), time.perf_counter()
     venv = _normalized(make_vec_env(task, seed, ppo.n_envs, ppo.vec_env), ppo)
@@ -307,7 +307,7 @@ def run_worker(
     elif kind == "train":
         result = _measure_train(task, steps, seed, preset=preset)
     elif kind in ("sb3", "sb3_fast", "lean_fast"):
-        result = _measure_sb3(task, steps, seed, lean=kind == "lean_fast")
+        result = _measure_sb3(task, steps, seed, lean=kind == "lean_fast", preset=preset)
     elif kind == "transfer":
         assert store is not None, "a transfer measurement needs --store (the base skill's store)"
         result = _measure_train(task, steps, seed, base_store=store)

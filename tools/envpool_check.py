@@ -4,6 +4,7 @@ EnvPool is not a project dependency; run this in a venv of its own:
 
     python -m venv /tmp/envpool && /tmp/envpool/bin/pip install envpool==1.2.5 metaworld==3.1.1 mujoco==3.3.0
     /tmp/envpool/bin/python tools/envpool_check.py [--episodes 10] [--resets 200] [--steps 4000]
+    /tmp/envpool/bin/python tools/envpool_check.py --rate-only [--steps 4000]   # EnvPool alone, JSON lines
 
 Per task, side by side on one machine: the observation's size and the goal's place in it (EnvPool
 zeroes the goal unless `partially_observable=False`, which is set here); how many distinct goals
@@ -124,13 +125,42 @@ def stepping_rate(task: str, steps: int, n_envs: int = 4) -> tuple[float, float]
     return mw, steps / (time.perf_counter() - start)
 
 
+def envpool_rate(task: str, steps: int, n_envs: int = 4, seed: int = 0) -> float:
+    """EnvPool's env steps per second with uniform random actions, `n_envs` envs on one thread (resets
+    included: EnvPool resets a finished env inside its step), construction and the first reset excluded."""
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (steps // n_envs, n_envs, 4)).astype(np.float32)
+    pool = EnvPoolTask(task, seed=seed, num_envs=n_envs).env
+    pool.reset()
+    start = time.perf_counter()
+    for action in actions:
+        pool.step(action)
+    return actions.shape[0] * n_envs / (time.perf_counter() - start)
+
+
+def print_rates(tasks: list[str], steps: int) -> None:
+    """One JSON line per task: EnvPool's raw stepping rate (what tools/bench.py reads)."""
+    import json
+
+    import envpool
+
+    for task in tasks:
+        rate = envpool_rate(task, steps)
+        line = {"task": task, "steps_per_s": rate, "n_envs": 4, "num_threads": 1, "envpool": envpool.__version__}
+        print(json.dumps(line), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", default=MT10)
     parser.add_argument("--episodes", type=int, default=10, help="scripted-expert episodes per env")
     parser.add_argument("--resets", type=int, default=200, help="resets for counting distinct goals")
     parser.add_argument("--steps", type=int, default=4000, help="random-action env steps for the rate")
+    parser.add_argument("--rate-only", action="store_true", help="EnvPool's rate alone, JSON lines")
     args = parser.parse_args()
+    if args.rate_only:
+        print_rates(args.tasks, args.steps)
+        return
     print(
         "| task | obs size (MW / EP) | distinct goals in resets (MW / EP) | expert success (MW / EP) "
         "| expert return (MW / EP) | env steps/s (MW / EP) |"
