@@ -334,9 +334,16 @@ def run_worker(
 
 
 def _worker_cmd(
-    kind: str, task: str, steps: int, seed: int, wait_go: bool = False, store: Path | None = None, preset: str = ""
+    kind: str,
+    task: str,
+    steps: int,
+    seed: int,
+    wait_go: bool = False,
+    store: Path | None = None,
+    preset: str = "",
+    root: Path = PROJECT_ROOT,
 ) -> list[str]:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, task, str(steps), "--seed", str(seed)]
+    cmd = [sys.executable, str(root / "tools" / "bench.py"), "--worker", kind, task, str(steps), "--seed", str(seed)]
     cmd += ["--store", str(store)] if store is not None else []
     cmd += ["--ppo", preset] if preset else []
     return [*cmd, "--wait-go"] if wait_go else cmd
@@ -351,12 +358,19 @@ def _parse_result(stdout: str, stderr: str, returncode: int, what: str) -> dict[
 
 
 def measure(
-    kind: str, task: str, steps: int, seed: int = 0, store: Path | None = None, preset: str = ""
+    kind: str,
+    task: str,
+    steps: int,
+    seed: int = 0,
+    store: Path | None = None,
+    preset: str = "",
+    root: Path = PROJECT_ROOT,
 ) -> dict[str, Any]:
-    """Run one measurement in a fresh subprocess and return its result."""
-    cmd = _worker_cmd(kind, task, steps, seed, store=store, preset=preset)
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
-    return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task}")
+    """Run one measurement in a fresh subprocess (of the code in `root`) and return its result."""
+    cmd = _worker_cmd(kind, task, steps, seed, store=store, preset=preset, root=root)
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, env=env)
+    return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task} ({root})")
 
 
 def measure_pair(task: str, steps: int, seeds: tuple[int, int] = (0, 1)) -> list[dict[str, Any]]:
@@ -728,6 +742,134 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
     return report
 
 
+# --------------------------------------------------------------------------- side by side with another commit
+
+HARD_TASKS = ("pick-place-v3", "door-open-v3", "peg-insert-side-v3", "push-v3", "drawer-open-v3")
+AGAINST_TRAIN_STEPS, AGAINST_RAW_STEPS = 20_000, 10_000  # ppo=mt10: two 10,000-step rollouts and updates
+ENVPOOL_CHECK = PROJECT_ROOT / "tools" / "envpool_check.py"
+
+
+def envpool_rate(python: str, task: str, steps: int) -> dict[str, Any]:
+    """EnvPool's native Meta-World raw stepping rate (4 envs, one thread, partially_observable=False),
+    measured by `python` (a virtualenv with envpool) running tools/envpool_check.py --rate-only."""
+    cmd = [python, str(ENVPOOL_CHECK), "--rate-only", "--tasks", task, "--steps", str(steps)]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
+    if done.returncode != 0:
+        raise RuntimeError(f"EnvPool's rate of {task} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@contextlib.contextmanager
+def worktree(ref: str) -> Any:
+    """A detached git worktree of `ref`, removed afterwards."""
+    with tempfile.TemporaryDirectory(prefix="sb-bench-ref-") as tmp:
+        path = Path(tmp) / "tree"
+        subprocess.run(["git", "worktree", "add", "--detach", str(path), ref], cwd=PROJECT_ROOT, check=True)
+        try:
+            yield path
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(path)], cwd=PROJECT_ROOT, check=False)
+
+
+def _side_by_side(task: str, preset: str, trees: dict[str, Path], steps: int, raw_steps: int, first: int) -> dict:
+    """One task's measurements: raw stepping and training by both trees (alternating which goes first),
+    plain SB3 at the preset's settings on the stock code."""
+    order = list(trees) if first % 2 == 0 else list(trees)[::-1]
+    result: dict[str, Any] = {"order": order}
+    for kind, n in (("raw", raw_steps), ("train", steps)):
+        for name in order:
+            result[f"{kind}_{name}"] = measure(kind, task, n, preset=preset, root=trees[name])
+    result["sb3"] = measure("sb3", task, steps, preset=preset)
+    return result
+
+
+def against_ratios(entry: dict[str, Any]) -> dict[str, float]:
+    """The ratios of one task's side-by-side measurements."""
+    rate = {k: v["steps_per_s"] for k, v in entry.items() if isinstance(v, dict) and "steps_per_s" in v}
+    return {
+        "train_after_over_before": rate["train_after"] / rate["train_before"],
+        "raw_after_over_before": rate["raw_after"] / rate["raw_before"],
+        "train_after_over_envpool": rate["train_after"] / rate["envpool"],
+        "train_before_over_envpool": rate["train_before"] / rate["envpool"],
+        "train_after_over_sb3": rate["train_after"] / rate["sb3"],
+        "train_before_over_sb3": rate["train_before"] / rate["sb3"],
+        "peak_mib_after": entry["train_after"]["maxrss_mib"],
+        "peak_mib_before": entry["train_before"]["maxrss_mib"],
+    }
+
+
+def _geomean(values: list[float]) -> float:
+    import math
+
+    return math.exp(sum(math.log(v) for v in values) / len(values)) if values else float("nan")
+
+
+def run_against(
+    ref: str, tasks: list[str], preset: str, default_tasks: list[str], envpool_python: str, out: Path, steps: int
+) -> dict[str, Any]:
+    """This tree against commit `ref`, side by side in one run: per task raw stepping and training by both,
+    plain SB3 at identical settings and EnvPool's raw stepping; the ratios; JSON to `out` (against.json)."""
+    load_start, t0 = os.getloadavg(), time.perf_counter()
+    plan = [(task, preset) for task in tasks] + [(task, "default") for task in default_tasks]
+    results: dict[str, Any] = {}
+    with worktree(ref) as other:
+        trees = {"after": PROJECT_ROOT, "before": other}
+        for i, (task, p) in enumerate(plan):
+            entry = _side_by_side(task, p, trees, steps, AGAINST_RAW_STEPS, i)
+            entry["envpool"] = envpool_rate(envpool_python, task, AGAINST_RAW_STEPS)
+            entry["ratios"] = against_ratios(entry)
+            results[f"{task} ppo={p}"] = entry
+            print(_against_row(f"{task} ppo={p}", entry), flush=True)
+    hard = [results[f"{t} ppo={preset}"]["ratios"]["train_after_over_before"] for t in tasks if t in HARD_TASKS]
+    others = [results[f"{t} ppo={preset}"]["ratios"]["train_after_over_before"] for t in tasks if t not in HARD_TASKS]
+    summary = {"hard_geomean": _geomean(hard), "hard_min": min(hard, default=float("nan"))}
+    summary["others_min"] = min(others, default=float("nan"))
+    report = {
+        "schema": 1,
+        "machine": machine_info(),
+        "ref": ref,
+        "head": subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=PROJECT_ROOT
+        ).stdout.strip(),
+        "settings": {
+            "preset": preset,
+            "tasks": tasks,
+            "default_tasks": default_tasks,
+            "train_steps": steps,
+            "raw_steps": AGAINST_RAW_STEPS,
+            "envpool_python": envpool_python,
+        },
+        "load_avg": {"start": list(load_start), "end": list(os.getloadavg())},
+        "bench_wall_s": time.perf_counter() - t0,
+        "results": results,
+        "summary": summary,
+    }
+    path = out.with_name("against.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2) + "\n")
+    print(
+        f"training after/before on {', '.join(t for t in tasks if t in HARD_TASKS)}: geometric mean "
+        f"{summary['hard_geomean']:.2f}, lowest {summary['hard_min']:.2f}; the other tasks' lowest "
+        f"{summary['others_min']:.2f}; wrote {path}"
+    )
+    return report
+
+
+def _against_row(name: str, entry: dict[str, Any]) -> str:
+    r, rate = (
+        entry["ratios"],
+        {k: v["steps_per_s"] for k, v in entry.items() if isinstance(v, dict) and "steps_per_s" in v},
+    )
+    return (
+        f"{name:<32} train {rate['train_before']:>6,.0f} -> {rate['train_after']:>6,.0f}"
+        f" ({r['train_after_over_before']:.2f}x)"
+        f"  raw {rate['raw_before']:>6,.0f} -> {rate['raw_after']:>6,.0f} ({r['raw_after_over_before']:.2f}x)"
+        f"  SB3 {rate['sb3']:>6,.0f}  EnvPool {rate['envpool']:>6,.0f}  train/EnvPool "
+        f"{r['train_before_over_envpool']:.2f} -> {r['train_after_over_envpool']:.2f}"
+        f"  peak {r['peak_mib_before']:.0f} / {r['peak_mib_after']:.0f} MiB"
+    )
+
+
 # --------------------------------------------------------------------------- command line
 
 
@@ -827,7 +969,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--presets", nargs="+", metavar="PPO", help="the train rate of these conf/ppo presets, paired")
     parser.add_argument("--rounds", type=int, default=2, help="rounds of --presets")
-    parser.add_argument("--ppo", default="default", help="the conf/ppo preset of --profile")
+    parser.add_argument("--ppo", default="default", help="the conf/ppo preset of --profile and --against")
+    parser.add_argument("--against", metavar="REF", help="side by side with commit REF (a git worktree), in one run")
+    parser.add_argument("--envpool-python", default="/tmp/envpool-venv/bin/python", help="a python with envpool")
+    parser.add_argument("--default-tasks", nargs="*", default=[], help="--against: these tasks on ppo=default too")
     parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
@@ -839,6 +984,10 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.demo is not None:
         run_demo(args.out.resolve(), args.demo)
+        return
+    if args.against:
+        steps = args.steps or AGAINST_TRAIN_STEPS
+        run_against(args.against, args.tasks, args.ppo, args.default_tasks, args.envpool_python, args.out, steps)
         return
     if args.presets:
         out = args.out.resolve().with_name("presets.json")
