@@ -105,6 +105,29 @@ def test_every_other_v3_task_steps_bit_for_bit(task: str) -> None:
     assert compare(task, 505, expert=True) == 2
 
 
+def test_lean_vec_normalize_normalises_like_vec_normalize() -> None:
+    """Observations, rewards, terminal observations and both running statistics over a whole episode."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from skill_builder.env.normalize import LeanVecNormalize
+
+    stock, lean = (
+        cls(DummyVecEnv(env_factories("reach-v3", 4, 2)), epsilon=1e-2) for cls in (VecNormalize, LeanVecNormalize)
+    )
+    np.testing.assert_array_equal(stock.reset(), lean.reset())
+    actions = np.random.default_rng(1).uniform(-1, 1, (502, 2, 4)).astype(np.float32)
+    for action in actions:
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = stock.step(action), lean.step(action)
+        for a, b in ((o1, o2), (r1, r2), (d1, d2)):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+        _same_infos(i1, i2)
+    for stats in ("obs_rms", "ret_rms"):
+        np.testing.assert_array_equal(getattr(stock, stats).var, getattr(lean, stats).var)
+        np.testing.assert_array_equal(getattr(stock, stats).mean, getattr(lean, stats).mean)
+    assert stock.ret_rms.count == lean.ret_rms.count
+
+
 def test_the_trainer_gets_the_batched_env_only_on_the_fast_paths() -> None:
     assert type(make_vec_env("reach-v3", 0, 2)) is BatchedMetaWorldVecEnv
     fast_env.disable()

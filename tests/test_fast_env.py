@@ -148,12 +148,18 @@ def _same_info(a: dict, b: dict) -> bool:
 
 
 def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
-    """A short LeanPPO run (two updates) on the stock and on the fast code: identical weights."""
+    """A short LeanPPO run (two updates) on the stock code and on the trainer's fast layout (the
+    batched vec env, LeanVecNormalize): identical weights and statistics."""
+    from skill_builder.env.batched import BatchedMetaWorldVecEnv
+    from skill_builder.env.normalize import LeanVecNormalize
+
     ppo = PPOConfig(n_envs=2, n_steps=250, batch_size=250, policy_net=[32, 32], value_net=[32, 32])
 
     def learn() -> LeanPPO:
-        vec_env = fast_env.ShallowInfoDummyVecEnv if fast_env.enabled() else DummyVecEnv
-        venv = VecNormalize(vec_env(env_factories("reach-v3", 1, 2)))
+        fast = fast_env.enabled()
+        vec_env, normalize = (BatchedMetaWorldVecEnv, LeanVecNormalize) if fast else (DummyVecEnv, VecNormalize)
+        venv = normalize(vec_env(env_factories("pick-place-v3", 1, 2)))
+        assert not fast or venv.venv.batched()
         return LeanPPO("MlpPolicy", venv, **ppo_kwargs(ppo, 1)).learn(1000)
 
     fast_env.disable()
@@ -162,7 +168,11 @@ def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
     fast = learn()
     sa, sb = stock.policy.state_dict(), fast.policy.state_dict()
     assert [k for k in sa if not th.equal(sa[k], sb[k])] == []
-    np.testing.assert_array_equal(stock.get_env().obs_rms.mean, fast.get_env().obs_rms.mean)
+    for stats in ("obs_rms", "ret_rms"):
+        one, other = getattr(stock.get_env(), stats), getattr(fast.get_env(), stats)
+        np.testing.assert_array_equal(one.mean, other.mean)
+        np.testing.assert_array_equal(one.var, other.var)
+    np.testing.assert_array_equal(stock.rollout_buffer.observations, fast.rollout_buffer.observations)
 
 
 @pytest.mark.parametrize("task", ["pick-place-v3", "push-v3"])

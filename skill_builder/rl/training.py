@@ -142,10 +142,13 @@ def build_model(ppo: PPOConfig, venv: Any, seed: int) -> Any:
 
 
 def make_training_env(spec: RunSpec) -> Any:
-    """The vectorised, normalised env of a run."""
+    """The vectorised, normalised env of a run (with the fast paths on, `LeanVecNormalize`: the
+    same numbers)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from skill_builder.env import fast_env
     from skill_builder.env.meta_world import make_vec_env
+    from skill_builder.env.normalize import LeanVecNormalize
 
     venv = make_vec_env(
         spec.task,
@@ -155,7 +158,7 @@ def make_training_env(spec: RunSpec) -> Any:
         spec.env.goal_seed,
         spec.env.goal_index,
     )
-    return VecNormalize(
+    return (LeanVecNormalize if fast_env.enabled() else VecNormalize)(
         venv,
         norm_obs=spec.ppo.normalize_obs,
         norm_reward=spec.ppo.normalize_reward,
