@@ -357,6 +357,27 @@ def _parse_result(stdout: str, stderr: str, returncode: int, what: str) -> dict[
     raise RuntimeError(f"{what} failed (exit code {returncode}) without a result:\n{tail}")
 
 
+# Runs a worker with train_run wrapped to record the CPU time it took (any tree's bench.py: the wrap is
+# outside it), printed after the worker's result line.
+CPU_SHIM = """
+import json, runpy, sys, time
+import skill_builder.rl.training as training
+original, spent = training.train_run, {}
+def timed(*args, **kwargs):
+    start = time.process_time()
+    try:
+        return original(*args, **kwargs)
+    finally:
+        spent["cpu_s"] = time.process_time() - start
+training.train_run = timed
+sys.argv = sys.argv[1:]
+try:
+    runpy.run_path(sys.argv[0], run_name="__main__")
+finally:
+    print("BENCH_CPU " + json.dumps(spent), flush=True)
+"""
+
+
 def measure(
     kind: str,
     task: str,
@@ -368,9 +389,16 @@ def measure(
 ) -> dict[str, Any]:
     """Run one measurement in a fresh subprocess (of the code in `root`) and return its result."""
     cmd = _worker_cmd(kind, task, steps, seed, store=store, preset=preset, root=root)
+    if kind == "train":
+        cmd = [cmd[0], "-c", CPU_SHIM, *cmd[1:]]
     env = {**os.environ, "PYTHONPATH": str(root)}
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, env=env)
-    return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task} ({root})")
+    result = _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task} ({root})")
+    cpu = [line for line in done.stdout.splitlines() if line.startswith("BENCH_CPU ")]
+    if cpu and json.loads(cpu[-1][len("BENCH_CPU ") :]).get("cpu_s"):
+        result["cpu_s"] = json.loads(cpu[-1][len("BENCH_CPU ") :])["cpu_s"]
+        result["steps_per_cpu_s"] = result["env_steps"] / result["cpu_s"]
+    return result
 
 
 def measure_pair(task: str, steps: int, seeds: tuple[int, int] = (0, 1)) -> list[dict[str, Any]]:
@@ -788,6 +816,8 @@ def against_ratios(entry: dict[str, Any]) -> dict[str, float]:
     rate = {k: v["steps_per_s"] for k, v in entry.items() if isinstance(v, dict) and "steps_per_s" in v}
     return {
         "train_after_over_before": rate["train_after"] / rate["train_before"],
+        "train_cpu_after_over_before": entry["train_after"]["steps_per_cpu_s"]
+        / entry["train_before"]["steps_per_cpu_s"],
         "raw_after_over_before": rate["raw_after"] / rate["raw_before"],
         "train_after_over_envpool": rate["train_after"] / rate["envpool"],
         "train_before_over_envpool": rate["train_before"] / rate["envpool"],
@@ -862,7 +892,7 @@ def _against_row(name: str, entry: dict[str, Any]) -> str:
     )
     return (
         f"{name:<32} train {rate['train_before']:>6,.0f} -> {rate['train_after']:>6,.0f}"
-        f" ({r['train_after_over_before']:.2f}x)"
+        f" ({r['train_after_over_before']:.2f}x; per CPU s {r['train_cpu_after_over_before']:.2f}x)"
         f"  raw {rate['raw_before']:>6,.0f} -> {rate['raw_after']:>6,.0f} ({r['raw_after_over_before']:.2f}x)"
         f"  SB3 {rate['sb3']:>6,.0f}  EnvPool {rate['envpool']:>6,.0f}  train/EnvPool "
         f"{r['train_before_over_envpool']:.2f} -> {r['train_after_over_envpool']:.2f}"
