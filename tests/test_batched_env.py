@@ -143,3 +143,19 @@ def test_a_stack_it_does_not_know_is_stepped_env_by_env() -> None:
     venv.reset()
     obs, *_ = venv.step(np.zeros((1, 4), dtype=np.float32))
     assert obs.shape == (1, 39)
+
+
+def test_cached_goal_variations_are_mt1s(tmp_path, monkeypatch) -> None:
+    """The file holds MT1's Task objects, data bytes and all; a file that is not such a list is ignored."""
+    import metaworld
+
+    from skill_builder.env import goal_cache
+
+    monkeypatch.setenv("SKILL_BUILDER_CACHE", str(tmp_path))
+    mt1 = [t for t in metaworld.MT1("drawer-close-v3", seed=0).train_tasks if t.env_name == "drawer-close-v3"]
+    assert goal_cache.load("drawer-close-v3", 0) is None
+    goal_cache.save("drawer-close-v3", 0, mt1)
+    assert goal_cache.load("drawer-close-v3", 0) == mt1
+    assert goal_cache.load("drawer-close-v3", 1) is None
+    goal_cache.path_for("drawer-close-v3", 0).write_bytes(b"not a pickle")
+    assert goal_cache.load("drawer-close-v3", 0) is None

@@ -19,6 +19,26 @@ def _benchmark(task: str, goal_seed: int) -> Any:
     return metaworld.MT1(task, seed=goal_seed)
 
 
+@functools.lru_cache(maxsize=32)
+def goal_variations(task: str, goal_seed: int) -> tuple[list[Any], type]:
+    """The task's 50 goal variations (MT1's train tasks) and its env class. With the exact fast paths
+    on, the variations come from a file MT1 wrote before (`goal_cache`: the same Task objects, data
+    bytes and all, for this Meta-World and numpy), else MT1 makes them (0.8 s: 50 env resets) and,
+    with the fast paths on, writes that file."""
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    from skill_builder.env import fast_env, goal_cache
+
+    if not fast_env.enabled():
+        benchmark = _benchmark(task, goal_seed)
+        return [t for t in benchmark.train_tasks if t.env_name == task], benchmark.train_classes[task]
+    goals = goal_cache.load(task, goal_seed)
+    if goals is None:
+        goals = [t for t in _benchmark(task, goal_seed).train_tasks if t.env_name == task]
+        goal_cache.save(task, goal_seed, goals)
+    return goals, ALL_V3_ENVIRONMENTS[task]
+
+
 class MetaWorldTask(gym.Env):
     """A Meta-World task whose goal is drawn among its 50 variations on every reset.
 
@@ -33,13 +53,13 @@ class MetaWorldTask(gym.Env):
         from skill_builder.env import fast_env
 
         fast_env.install()
-        benchmark = _benchmark(task, goal_seed)
+        goals, env_class = goal_variations(task, goal_seed)
         self.task = task
-        self._goals = [t for t in benchmark.train_tasks if t.env_name == task]
+        self._goals = list(goals)
         if goal_index is not None and not 0 <= goal_index < len(self._goals):
             raise ValueError(f"goal_index {goal_index} outside [0, {len(self._goals)})")
         self._goal_index = goal_index
-        self._env = benchmark.train_classes[task]()
+        self._env = env_class()
         self._env.set_task(self._goals[goal_index or 0])
         self._seed = int(seed)
         self._env.seed(self._seed)  # Meta-World ignores reset(seed=...)
