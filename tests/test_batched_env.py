@@ -9,7 +9,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from skill_builder.env import fast_env
 from skill_builder.env.batched import BatchedMetaWorldVecEnv
-from skill_builder.env.meta_world import env_factories, make_vec_env
+from skill_builder.env.meta_world import MetaWorldTask, env_factories, make_vec_env
 from skill_builder.env.tasks import MT10
 
 GRASPING = ("pick-place-v3", "peg-insert-side-v3", "door-open-v3")  # the expert grasps or pulls: contact-heavy
@@ -53,7 +53,7 @@ def compare(task: str, steps: int, n_envs: int = 2, seed: int = 3, expert: bool 
     stock = DummyVecEnv(factories)
     obs_stock = stock.reset()
     fast_env.enable()
-    batched = BatchedMetaWorldVecEnv(factories)
+    batched = BatchedMetaWorldVecEnv(factories, task_type=MetaWorldTask)
     obs_batched = batched.reset()
     assert batched.batched()
     policy = _expert(task) if expert else None
@@ -136,9 +136,7 @@ def test_the_trainer_gets_the_batched_env_only_on_the_fast_paths() -> None:
 
 def test_a_stack_it_does_not_know_is_stepped_env_by_env() -> None:
     """Without Monitor's exact layout (here: no Monitor) the inherited step runs, and still steps."""
-    from skill_builder.env.meta_world import MetaWorldTask
-
-    venv = BatchedMetaWorldVecEnv([lambda: MetaWorldTask("reach-v3", 0)])
+    venv = BatchedMetaWorldVecEnv([lambda: MetaWorldTask("reach-v3", 0)], task_type=MetaWorldTask)
     assert not venv.batched()
     venv.reset()
     obs, *_ = venv.step(np.zeros((1, 4), dtype=np.float32))

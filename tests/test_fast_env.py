@@ -158,7 +158,8 @@ def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
     def learn() -> LeanPPO:
         fast = fast_env.enabled()
         vec_env, normalize = (BatchedMetaWorldVecEnv, LeanVecNormalize) if fast else (DummyVecEnv, VecNormalize)
-        venv = normalize(vec_env(env_factories("pick-place-v3", 1, 2)))
+        factories = env_factories("pick-place-v3", 1, 2)
+        venv = normalize(vec_env(factories, task_type=MetaWorldTask) if fast else vec_env(factories))
         assert not fast or venv.venv.batched()
         return LeanPPO("MlpPolicy", venv, **ppo_kwargs(ppo, 1)).learn(1000)
 

@@ -31,15 +31,16 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from skill_builder.env import fast_env, fast_step
 from skill_builder.env.fast_env import ShallowInfoDummyVecEnv
-from skill_builder.env.meta_world import EPISODE_LENGTH, MetaWorldTask
 
 
 class BatchedMetaWorldVecEnv(ShallowInfoDummyVecEnv):
     """ShallowInfoDummyVecEnv of Monitor(MetaWorldTask) envs whose step steps all envs in one call."""
 
-    def __init__(self, env_fns: list[Any]) -> None:
+    def __init__(self, env_fns: list[Any], task_type: type | None = None) -> None:
+        """`task_type`: the class of the envs inside their Monitor (MetaWorldTask, which passes itself:
+        the vec env never imports it); envs of another class are stepped one by one."""
         super().__init__(env_fns)
-        self._layers = [_layers(env) for env in self.envs]
+        self._layers = [_layers(env, task_type) for env in self.envs]
 
     def batched(self) -> bool:
         """Whether the next step takes the batched path (every env recognised, fast paths on)."""
@@ -59,7 +60,7 @@ class BatchedMetaWorldVecEnv(ShallowInfoDummyVecEnv):
         obs32 = np.stack([step[0] for step in steps]).astype(np.float32)
         for env_idx, (layers, (_, reward, _, _, info)) in enumerate(zip(self._layers, steps, strict=True)):
             monitor, task, _ = layers  # type: ignore[misc]
-            truncated = _task_step(task, info)
+            truncated = task.after_step(info)
             _monitor_step(monitor, float(reward), truncated, info)
             self.buf_rews[env_idx] = float(reward)
             self.buf_infos[env_idx] = info
@@ -74,14 +75,14 @@ class BatchedMetaWorldVecEnv(ShallowInfoDummyVecEnv):
         return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), infos
 
 
-def _layers(env: Any) -> tuple[Monitor, MetaWorldTask, Any] | None:
+def _layers(env: Any, task_type: type | None) -> tuple[Monitor, Any, Any] | None:
     """(Monitor, MetaWorldTask, Meta-World env) if `env` is exactly that stack, else None."""
     from metaworld.sawyer_xyz_env import SawyerXYZEnv
 
     if type(env) is not Monitor or env.results_writer is not None or tuple(env.info_keywords) != ("is_success",):
         return None
     task = env.env
-    if type(task) is not MetaWorldTask or not isinstance(task._env, SawyerXYZEnv):
+    if task_type is None or type(task) is not task_type or not isinstance(task._env, SawyerXYZEnv):
         return None
     return env, task, task._env
 
@@ -99,18 +100,6 @@ def _mocap_deltas(inners: list[Any], actions: np.ndarray) -> list[np.ndarray | N
     if len(scales) != 1:  # pragma: no cover
         return [None] * len(inners)
     return list(fast_step.clip(actions[:, :3], -1, 1) * scales.pop())
-
-
-def _task_step(task: MetaWorldTask, info: dict[str, Any]) -> bool:
-    """MetaWorldTask.step's bookkeeping after its env's step: the step count, the success flag, the
-    time limit; returns whether the episode was truncated."""
-    task._steps += 1
-    task._succeeded = task._succeeded or bool(info.get("success", 0.0))
-    truncated = task._steps >= EPISODE_LENGTH
-    if truncated:
-        info["is_success"] = task._succeeded
-        task.episode_successes.append(task._succeeded)
-    return truncated
 
 
 def _monitor_step(monitor: Monitor, reward: float, truncated: bool, info: dict[str, Any]) -> None:

@@ -24,10 +24,13 @@ copies what is already at hand:
   the info dicts are fresh objects each step (the env builds them), so a copy of each dict holds
   the same values, and the observation buffer is one array, copied with `np.copy`.
 
-`enable()` switches the first four on for every Meta-World env (they are module and class
-attributes; `disable()` restores the originals: `tools/bench.py` measures plain SB3 on the
-stock code that way). `ShallowInfoDummyVecEnv` is the fifth. `tests/test_fast_env.py` checks that
-observations, rewards, infos and whole training runs are bit-identical with and without them.
+`enable()` switches the first four on for every Meta-World env, with the step, observation and reward
+helpers of `fast_step` (the action's clip and mocap write, ids instead of names, the norm and
+`reward_utils.tolerance` on floats); they are module and class attributes, and `disable()` restores the
+originals (`tools/bench.py` measures plain SB3 on the stock code that way). `ShallowInfoDummyVecEnv` is
+the fifth, and `batched.BatchedMetaWorldVecEnv` (its subclass) steps all envs in one call.
+`tests/test_fast_env.py` and `tests/test_batched_env.py` check that observations, rewards, infos and
+whole training runs are bit-identical with and without them.
 """
 
 from __future__ import annotations

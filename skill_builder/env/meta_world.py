@@ -96,13 +96,19 @@ class MetaWorldTask(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         obs, reward, _, _, info = self._env.step(np.asarray(action, dtype=np.float32))
+        truncated = self.after_step(info)
+        return obs.astype(np.float32), float(reward), False, truncated, info
+
+    def after_step(self, info: dict[str, Any]) -> bool:
+        """The bookkeeping after the Meta-World env's step (also the batched vec env's): the step count,
+        the success flag, the time limit. Returns whether the episode is truncated."""
         self._steps += 1
         self._succeeded = self._succeeded or bool(info.get("success", 0.0))
         truncated = self._steps >= EPISODE_LENGTH
         if truncated:
             info["is_success"] = self._succeeded
             self.episode_successes.append(self._succeeded)
-        return obs.astype(np.float32), float(reward), False, truncated, info
+        return truncated
 
     def close(self) -> None:
         self._env.close()
@@ -145,4 +151,6 @@ def make_vec_env(
     factories = env_factories(task, seed, n_envs, goal_seed, goal_index)
     if vec_env == "subproc":
         return SubprocVecEnv(factories, start_method="forkserver")
-    return (BatchedMetaWorldVecEnv if fast_env.enabled() else DummyVecEnv)(factories)
+    if not fast_env.enabled():
+        return DummyVecEnv(factories)
+    return BatchedMetaWorldVecEnv(factories, task_type=MetaWorldTask)
