@@ -197,3 +197,29 @@ def test_grasp_check_matches_while_a_scripted_policy_grasps(task: str) -> None:
         assert fast == stock_check(inner, object_id)
         seen.add(fast)
     assert seen == {True, False}
+
+
+def test_tolerance_and_norm_fast_paths_match_the_originals() -> None:
+    """Random and edge inputs, both sigmoids the rewards use, floats and numpy floats: the same value
+    and type as Meta-World's tolerance; numpy's norm on 1-D float64 arrays (and the fallbacks)."""
+    from metaworld.utils import reward_utils
+
+    fast_env.enable()
+    original = fast_env._state["originals"]["tolerance"]
+    fast = fast_step.make_tolerance(original)
+    rng = np.random.default_rng(0)
+    xs = [*rng.uniform(-1, 2, 2000), 0.0, 0.05, 1.0, float("nan"), float("inf")]
+    for x in xs:
+        for cast in (float, np.float64):
+            for bounds, margin in (((0, 0.05), 0.3), ((0.0, 0.0), np.float64(0.7)), ((-0.1, 0.2), 0), ((0, 1), 1)):
+                for sigmoid in ("long_tail", "gaussian"):
+                    a = original(cast(x), bounds=bounds, margin=margin, sigmoid=sigmoid)
+                    b = fast(cast(x), bounds=bounds, margin=margin, sigmoid=sigmoid)
+                    assert type(a) is type(b) and (a == b or (a != a and b != b)), (x, bounds, margin, sigmoid)
+    assert reward_utils.tolerance is not original  # installed
+    norm = fast_step.make_norm(np.linalg.norm)
+    for v in (*rng.normal(size=(500, 3)), np.zeros(3), rng.normal(size=7)):
+        assert norm(v) == np.linalg.norm(v) and type(norm(v)) is type(np.linalg.norm(v))
+    matrix = rng.normal(size=(3, 3))
+    assert norm(matrix[:, 0]) == np.linalg.norm(matrix[:, 0])  # a strided column: numpy's own path
+    np.testing.assert_array_equal(norm(matrix, axis=1), np.linalg.norm(matrix, axis=1))
