@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from skill_builder.config import PPOConfig
-from skill_builder.env import fast_env
+from skill_builder.env import fast_env, fast_step
 from skill_builder.env.meta_world import MetaWorldTask, env_factories
 from skill_builder.rl.ppo import LeanPPO
 from skill_builder.rl.training import ppo_kwargs
@@ -112,7 +112,7 @@ def test_the_fast_paths_are_switched_on_for_every_env_built() -> None:
     assert other._env.model.body_pos[1, 0] != one._env.model.body_pos[1, 0]
     assert fast_env.scipy_conversion_usable()  # this scipy's layout: CI fails if a new one changes it
     assert sawyer_reach_v3.Rotation is fast_env.FastRotation
-    assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_env._combined_obs_no_goal
+    assert SawyerXYZEnv._get_curr_obs_combined_no_goal is fast_step.combined_obs_no_goal
 
 
 def test_shallow_info_vec_env_steps_like_dummy_vec_env() -> None:
@@ -148,12 +148,19 @@ def _same_info(a: dict, b: dict) -> bool:
 
 
 def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
-    """A short LeanPPO run (two updates) on the stock and on the fast code: identical weights."""
+    """A short LeanPPO run (two updates) on the stock code and on the trainer's fast layout (the
+    batched vec env, LeanVecNormalize): identical weights and statistics."""
+    from skill_builder.env.batched import BatchedMetaWorldVecEnv
+    from skill_builder.env.normalize import LeanVecNormalize
+
     ppo = PPOConfig(n_envs=2, n_steps=250, batch_size=250, policy_net=[32, 32], value_net=[32, 32])
 
     def learn() -> LeanPPO:
-        vec_env = fast_env.ShallowInfoDummyVecEnv if fast_env.enabled() else DummyVecEnv
-        venv = VecNormalize(vec_env(env_factories("reach-v3", 1, 2)))
+        fast = fast_env.enabled()
+        vec_env, normalize = (BatchedMetaWorldVecEnv, LeanVecNormalize) if fast else (DummyVecEnv, VecNormalize)
+        factories = env_factories("pick-place-v3", 1, 2)
+        venv = normalize(vec_env(factories, task_type=MetaWorldTask) if fast else vec_env(factories))
+        assert not fast or venv.venv.batched()
         return LeanPPO("MlpPolicy", venv, **ppo_kwargs(ppo, 1)).learn(1000)
 
     fast_env.disable()
@@ -162,7 +169,11 @@ def test_training_on_the_fast_paths_learns_the_same_weights() -> None:
     fast = learn()
     sa, sb = stock.policy.state_dict(), fast.policy.state_dict()
     assert [k for k in sa if not th.equal(sa[k], sb[k])] == []
-    np.testing.assert_array_equal(stock.get_env().obs_rms.mean, fast.get_env().obs_rms.mean)
+    for stats in ("obs_rms", "ret_rms"):
+        one, other = getattr(stock.get_env(), stats), getattr(fast.get_env(), stats)
+        np.testing.assert_array_equal(one.mean, other.mean)
+        np.testing.assert_array_equal(one.var, other.var)
+    np.testing.assert_array_equal(stock.rollout_buffer.observations, fast.rollout_buffer.observations)
 
 
 @pytest.mark.parametrize("task", ["pick-place-v3", "push-v3"])
@@ -186,3 +197,29 @@ def test_grasp_check_matches_while_a_scripted_policy_grasps(task: str) -> None:
         assert fast == stock_check(inner, object_id)
         seen.add(fast)
     assert seen == {True, False}
+
+
+def test_tolerance_and_norm_fast_paths_match_the_originals() -> None:
+    """Random and edge inputs, both sigmoids the rewards use, floats and numpy floats: the same value
+    and type as Meta-World's tolerance; numpy's norm on 1-D float64 arrays (and the fallbacks)."""
+    from metaworld.utils import reward_utils
+
+    fast_env.enable()
+    original = fast_env._state["originals"]["tolerance"]
+    fast = fast_step.make_tolerance(original)
+    rng = np.random.default_rng(0)
+    xs = [*rng.uniform(-1, 2, 2000), 0.0, 0.05, 1.0, float("nan"), float("inf")]
+    for x in xs:
+        for cast in (float, np.float64):
+            for bounds, margin in (((0, 0.05), 0.3), ((0.0, 0.0), np.float64(0.7)), ((-0.1, 0.2), 0), ((0, 1), 1)):
+                for sigmoid in ("long_tail", "gaussian"):
+                    a = original(cast(x), bounds=bounds, margin=margin, sigmoid=sigmoid)
+                    b = fast(cast(x), bounds=bounds, margin=margin, sigmoid=sigmoid)
+                    assert type(a) is type(b) and (a == b or (a != a and b != b)), (x, bounds, margin, sigmoid)
+    assert reward_utils.tolerance is not original  # installed
+    norm = fast_step.make_norm(np.linalg.norm)
+    for v in (*rng.normal(size=(500, 3)), np.zeros(3), rng.normal(size=7)):
+        assert norm(v) == np.linalg.norm(v) and type(norm(v)) is type(np.linalg.norm(v))
+    matrix = rng.normal(size=(3, 3))
+    assert norm(matrix[:, 0]) == np.linalg.norm(matrix[:, 0])  # a strided column: numpy's own path
+    np.testing.assert_array_equal(norm(matrix, axis=1), np.linalg.norm(matrix, axis=1))

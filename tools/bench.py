@@ -245,7 +245,7 @@ def _measure_train(
     }
 
 
-def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False) -> dict[str, Any]:
+def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False, preset: str = "default") -> dict[str, Any]:
     """Plain SB3 PPO (or, with `lean`, the project's LeanPPO) with the preset's hyperparameters, the same
     VecNormalize'd env and no callbacks."""
     import torch as th
@@ -256,7 +256,7 @@ def _measure_sb3(task: str, steps: int, seed: int, lean: bool = False) -> dict[s
     from skill_builder.rl.ppo import LeanPPO
     from skill_builder.rl.training import ppo_kwargs
 
-    ppo = PPOConfig()
+    ppo = PPOConfig() if preset == "default" else ppo_preset(preset)
     th.set_num_threads(ppo.torch_threads)
     start, t0 = time.time(), time.perf_counter()
     venv = _normalized(make_vec_env(task, seed, ppo.n_envs, ppo.vec_env), ppo)
@@ -307,7 +307,7 @@ def run_worker(
     elif kind == "train":
         result = _measure_train(task, steps, seed, preset=preset)
     elif kind in ("sb3", "sb3_fast", "lean_fast"):
-        result = _measure_sb3(task, steps, seed, lean=kind == "lean_fast")
+        result = _measure_sb3(task, steps, seed, lean=kind == "lean_fast", preset=preset)
     elif kind == "transfer":
         assert store is not None, "a transfer measurement needs --store (the base skill's store)"
         result = _measure_train(task, steps, seed, base_store=store)
@@ -334,9 +334,16 @@ def run_worker(
 
 
 def _worker_cmd(
-    kind: str, task: str, steps: int, seed: int, wait_go: bool = False, store: Path | None = None, preset: str = ""
+    kind: str,
+    task: str,
+    steps: int,
+    seed: int,
+    wait_go: bool = False,
+    store: Path | None = None,
+    preset: str = "",
+    root: Path = PROJECT_ROOT,
 ) -> list[str]:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, task, str(steps), "--seed", str(seed)]
+    cmd = [sys.executable, str(root / "tools" / "bench.py"), "--worker", kind, task, str(steps), "--seed", str(seed)]
     cmd += ["--store", str(store)] if store is not None else []
     cmd += ["--ppo", preset] if preset else []
     return [*cmd, "--wait-go"] if wait_go else cmd
@@ -350,13 +357,48 @@ def _parse_result(stdout: str, stderr: str, returncode: int, what: str) -> dict[
     raise RuntimeError(f"{what} failed (exit code {returncode}) without a result:\n{tail}")
 
 
+# Runs a worker with train_run wrapped to record the CPU time it took (any tree's bench.py: the wrap is
+# outside it), printed after the worker's result line.
+CPU_SHIM = """
+import json, runpy, sys, time
+import skill_builder.rl.training as training
+original, spent = training.train_run, {}
+def timed(*args, **kwargs):
+    start = time.process_time()
+    try:
+        return original(*args, **kwargs)
+    finally:
+        spent["cpu_s"] = time.process_time() - start
+training.train_run = timed
+sys.argv = sys.argv[1:]
+try:
+    runpy.run_path(sys.argv[0], run_name="__main__")
+finally:
+    print("BENCH_CPU " + json.dumps(spent), flush=True)
+"""
+
+
 def measure(
-    kind: str, task: str, steps: int, seed: int = 0, store: Path | None = None, preset: str = ""
+    kind: str,
+    task: str,
+    steps: int,
+    seed: int = 0,
+    store: Path | None = None,
+    preset: str = "",
+    root: Path = PROJECT_ROOT,
 ) -> dict[str, Any]:
-    """Run one measurement in a fresh subprocess and return its result."""
-    cmd = _worker_cmd(kind, task, steps, seed, store=store, preset=preset)
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
-    return _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task}")
+    """Run one measurement in a fresh subprocess (of the code in `root`) and return its result."""
+    cmd = _worker_cmd(kind, task, steps, seed, store=store, preset=preset, root=root)
+    if kind == "train":
+        cmd = [cmd[0], "-c", CPU_SHIM, *cmd[1:]]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, env=env)
+    result = _parse_result(done.stdout, done.stderr, done.returncode, f"worker {kind} {task} ({root})")
+    cpu = [line for line in done.stdout.splitlines() if line.startswith("BENCH_CPU ")]
+    if cpu and json.loads(cpu[-1][len("BENCH_CPU ") :]).get("cpu_s"):
+        result["cpu_s"] = json.loads(cpu[-1][len("BENCH_CPU ") :])["cpu_s"]
+        result["steps_per_cpu_s"] = result["env_steps"] / result["cpu_s"]
+    return result
 
 
 def measure_pair(task: str, steps: int, seeds: tuple[int, int] = (0, 1)) -> list[dict[str, Any]]:
@@ -578,11 +620,11 @@ def run_bench(tasks: list[str], steps: int, raw_steps: int, out: Path, quick: bo
 # (category, function names, path suffix): the outermost matching frame takes the time of its whole subtree.
 PROFILE_RULES = (
     ("PPO update (PPO.train)", {"train"}, "stable_baselines3/ppo/ppo.py"),
-    ("PPO update (PPO.train)", {"train"}, "skill_builder/ppo.py"),
+    ("PPO update (PPO.train)", {"train"}, "skill_builder/rl/ppo.py"),
     ("env stepping (VecEnv step/reset)", {"step", "reset"}, "stable_baselines3/common/vec_env/base_vec_env.py"),
     ("env stepping (VecEnv step/reset)", {"reset"}, "stable_baselines3/common/vec_env/vec_normalize.py"),
     ("policy forward", {"forward", "predict_values", "predict", "_predict"}, "stable_baselines3/common/policies.py"),
-    ("policy forward", {"_forward"}, "skill_builder/ppo.py"),
+    ("policy forward", {"_forward"}, "skill_builder/rl/ppo.py"),
     ("callbacks", {"on_step", "on_rollout_start", "on_rollout_end"}, "stable_baselines3/common/callbacks.py"),
     ("rollout buffer", {"add", "compute_returns_and_advantage", "reset"}, "stable_baselines3/common/buffers.py"),
     ("other, inside learn", {"learn"}, "stable_baselines3/common/on_policy_algorithm.py"),
@@ -593,11 +635,11 @@ PROFILE_RULES = (
 PROFILE_DETAILS = (
     ("env: Meta-World + Monitor (Monitor.step/reset)", {"step", "reset"}, "stable_baselines3/common/monitor.py"),
     ("env: MuJoCo mj_step (anywhere, setup included)", {"PyCapsule.mj_step", "mj_step"}, ""),
-    ("setup: make_training_env", {"make_training_env"}, "skill_builder/training.py"),
-    ("setup: build_model", {"build_model"}, "skill_builder/training.py"),
+    ("setup: make_training_env", {"make_training_env"}, "skill_builder/rl/training.py"),
+    ("setup: build_model", {"build_model"}, "skill_builder/rl/training.py"),
     ("setup: torch._dynamo import (in Adam)", {"<module>"}, "torch/_dynamo/__init__.py"),
-    ("saving: SkillLibrary.save", {"save"}, "skill_builder/skills.py"),
-    ("saving: write_record", {"write_record"}, "skill_builder/records.py"),
+    ("saving: SkillLibrary.save", {"save"}, "skill_builder/store/skills.py"),
+    ("saving: write_record", {"write_record"}, "skill_builder/store/records.py"),
 )
 
 
@@ -636,8 +678,9 @@ def time_breakdown(root: Any) -> dict[str, float]:
     return {name: totals.get(name, 0.0) for name in order}
 
 
-def run_profile(task: str, steps: int) -> None:
-    """A short train_run under pyinstrument; writes the profile (text and HTML) and prints the top entries."""
+def run_profile(task: str, steps: int, preset: str = "default") -> None:
+    """A short train_run (PPO preset `preset`) under pyinstrument; writes the profile (text and HTML) and prints
+    the top entries."""
     from pyinstrument import Profiler
 
     _preimport()
@@ -647,7 +690,7 @@ def run_profile(task: str, steps: int) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     profiler = Profiler(interval=0.001)
     with tempfile.TemporaryDirectory(prefix="sb-bench-") as tmp:
-        spec = _bench_spec(task, steps, 0, Path(tmp))
+        spec = _bench_spec(task, steps, 0, Path(tmp), preset=preset)
         t0 = time.perf_counter()
         profiler.start()
         record = train_run(spec, tracker=None)
@@ -659,7 +702,7 @@ def run_profile(task: str, steps: int) -> None:
     tree = profiler.output_text(unicode=True, color=False, show_all=False)  # the HTML profile has every frame
     flat = profiler.output_text(unicode=True, color=False, flat=True, flat_time="self")
     total = root.time if root is not None else wall
-    lines = [f"profile of train_run({task}, {record.env_steps:,} env steps): {wall:.1f} s, "]
+    lines = [f"profile of train_run({task}, ppo={preset}, {record.env_steps:,} env steps): {wall:.1f} s, "]
     lines[0] += f"{record.env_steps / wall:.0f} steps/s under the profiler"
     lines += ["", "time by category (outermost matching frame; seconds, share of the profiled time):"]
     lines += [f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}" for name, sec in breakdown.items()]
@@ -669,7 +712,8 @@ def run_profile(task: str, steps: int) -> None:
             sec = outermost_time(root, functions, suffix)
             lines.append(f"  {name:<48} {sec:>8.2f}  {sec / total:>6.1%}")
     summary = "\n".join(lines)
-    text_path, html_path = out_dir / f"profile-{task}.txt", out_dir / f"profile-{task}.html"
+    stem = f"profile-{task}" if preset == "default" else f"profile-{task}-{preset}"
+    text_path, html_path = out_dir / f"{stem}.txt", out_dir / f"{stem}.html"
     text_path.write_text(f"{summary}\n\n== call tree ==\n{tree}\n== flat, by self time ==\n{flat}")
     html_path.write_text(profiler.output_html())
     print(summary)
@@ -728,6 +772,136 @@ def run_demo(out: Path, overrides: list[str]) -> dict[str, Any]:
         f"wrote {path}"
     )
     return report
+
+
+# --------------------------------------------------------------------------- side by side with another commit
+
+HARD_TASKS = ("pick-place-v3", "door-open-v3", "peg-insert-side-v3", "push-v3", "drawer-open-v3")
+AGAINST_TRAIN_STEPS, AGAINST_RAW_STEPS = 20_000, 10_000  # ppo=mt10: two 10,000-step rollouts and updates
+ENVPOOL_CHECK = PROJECT_ROOT / "tools" / "envpool_check.py"
+
+
+def envpool_rate(python: str, task: str, steps: int) -> dict[str, Any]:
+    """EnvPool's native Meta-World raw stepping rate (4 envs, one thread, partially_observable=False),
+    measured by `python` (a virtualenv with envpool) running tools/envpool_check.py --rate-only."""
+    cmd = [python, str(ENVPOOL_CHECK), "--rate-only", "--tasks", task, "--steps", str(steps)]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
+    if done.returncode != 0:
+        raise RuntimeError(f"EnvPool's rate of {task} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@contextlib.contextmanager
+def worktree(ref: str) -> Any:
+    """A detached git worktree of `ref`, removed afterwards."""
+    with tempfile.TemporaryDirectory(prefix="sb-bench-ref-") as tmp:
+        path = Path(tmp) / "tree"
+        subprocess.run(["git", "worktree", "add", "--detach", str(path), ref], cwd=PROJECT_ROOT, check=True)
+        try:
+            yield path
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(path)], cwd=PROJECT_ROOT, check=False)
+
+
+def _side_by_side(task: str, preset: str, trees: dict[str, Path], steps: int, raw_steps: int, first: int) -> dict:
+    """One task's measurements: raw stepping and training by both trees (alternating which goes first),
+    plain SB3 at the preset's settings on the stock code."""
+    order = list(trees) if first % 2 == 0 else list(trees)[::-1]
+    result: dict[str, Any] = {"order": order}
+    for kind, n in (("raw", raw_steps), ("train", steps)):
+        for name in order:
+            result[f"{kind}_{name}"] = measure(kind, task, n, preset=preset, root=trees[name])
+    result["sb3"] = measure("sb3", task, steps, preset=preset)
+    return result
+
+
+def against_ratios(entry: dict[str, Any]) -> dict[str, float]:
+    """The ratios of one task's side-by-side measurements."""
+    rate = {k: v["steps_per_s"] for k, v in entry.items() if isinstance(v, dict) and "steps_per_s" in v}
+    return {
+        "train_after_over_before": rate["train_after"] / rate["train_before"],
+        "train_cpu_after_over_before": entry["train_after"]["steps_per_cpu_s"]
+        / entry["train_before"]["steps_per_cpu_s"],
+        "raw_after_over_before": rate["raw_after"] / rate["raw_before"],
+        "train_after_over_envpool": rate["train_after"] / rate["envpool"],
+        "train_before_over_envpool": rate["train_before"] / rate["envpool"],
+        "train_after_over_sb3": rate["train_after"] / rate["sb3"],
+        "train_before_over_sb3": rate["train_before"] / rate["sb3"],
+        "peak_mib_after": entry["train_after"]["maxrss_mib"],
+        "peak_mib_before": entry["train_before"]["maxrss_mib"],
+    }
+
+
+def _geomean(values: list[float]) -> float:
+    import math
+
+    return math.exp(sum(math.log(v) for v in values) / len(values)) if values else float("nan")
+
+
+def run_against(
+    ref: str, tasks: list[str], preset: str, default_tasks: list[str], envpool_python: str, out: Path, steps: int
+) -> dict[str, Any]:
+    """This tree against commit `ref`, side by side in one run: per task raw stepping and training by both,
+    plain SB3 at identical settings and EnvPool's raw stepping; the ratios; JSON to `out` (against.json)."""
+    load_start, t0 = os.getloadavg(), time.perf_counter()
+    plan = [(task, preset) for task in tasks] + [(task, "default") for task in default_tasks]
+    results: dict[str, Any] = {}
+    with worktree(ref) as other:
+        trees = {"after": PROJECT_ROOT, "before": other}
+        for i, (task, p) in enumerate(plan):
+            entry = _side_by_side(task, p, trees, steps, AGAINST_RAW_STEPS, i)
+            entry["envpool"] = envpool_rate(envpool_python, task, AGAINST_RAW_STEPS)
+            entry["ratios"] = against_ratios(entry)
+            results[f"{task} ppo={p}"] = entry
+            print(_against_row(f"{task} ppo={p}", entry), flush=True)
+    hard = [results[f"{t} ppo={preset}"]["ratios"]["train_after_over_before"] for t in tasks if t in HARD_TASKS]
+    others = [results[f"{t} ppo={preset}"]["ratios"]["train_after_over_before"] for t in tasks if t not in HARD_TASKS]
+    summary = {"hard_geomean": _geomean(hard), "hard_min": min(hard, default=float("nan"))}
+    summary["others_min"] = min(others, default=float("nan"))
+    report = {
+        "schema": 1,
+        "machine": machine_info(),
+        "ref": ref,
+        "head": subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=PROJECT_ROOT
+        ).stdout.strip(),
+        "settings": {
+            "preset": preset,
+            "tasks": tasks,
+            "default_tasks": default_tasks,
+            "train_steps": steps,
+            "raw_steps": AGAINST_RAW_STEPS,
+            "envpool_python": envpool_python,
+        },
+        "load_avg": {"start": list(load_start), "end": list(os.getloadavg())},
+        "bench_wall_s": time.perf_counter() - t0,
+        "results": results,
+        "summary": summary,
+    }
+    path = out.with_name("against.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2) + "\n")
+    print(
+        f"training after/before on {', '.join(t for t in tasks if t in HARD_TASKS)}: geometric mean "
+        f"{summary['hard_geomean']:.2f}, lowest {summary['hard_min']:.2f}; the other tasks' lowest "
+        f"{summary['others_min']:.2f}; wrote {path}"
+    )
+    return report
+
+
+def _against_row(name: str, entry: dict[str, Any]) -> str:
+    r, rate = (
+        entry["ratios"],
+        {k: v["steps_per_s"] for k, v in entry.items() if isinstance(v, dict) and "steps_per_s" in v},
+    )
+    return (
+        f"{name:<32} train {rate['train_before']:>6,.0f} -> {rate['train_after']:>6,.0f}"
+        f" ({r['train_after_over_before']:.2f}x; per CPU s {r['train_cpu_after_over_before']:.2f}x)"
+        f"  raw {rate['raw_before']:>6,.0f} -> {rate['raw_after']:>6,.0f} ({r['raw_after_over_before']:.2f}x)"
+        f"  SB3 {rate['sb3']:>6,.0f}  EnvPool {rate['envpool']:>6,.0f}  train/EnvPool "
+        f"{r['train_before_over_envpool']:.2f} -> {r['train_after_over_envpool']:.2f}"
+        f"  peak {r['peak_mib_before']:.0f} / {r['peak_mib_after']:.0f} MiB"
+    )
 
 
 # --------------------------------------------------------------------------- command line
@@ -829,7 +1003,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--presets", nargs="+", metavar="PPO", help="the train rate of these conf/ppo presets, paired")
     parser.add_argument("--rounds", type=int, default=2, help="rounds of --presets")
-    parser.add_argument("--ppo", default="default", help=argparse.SUPPRESS)
+    parser.add_argument("--ppo", default="default", help="the conf/ppo preset of --profile and --against")
+    parser.add_argument("--against", metavar="REF", help="side by side with commit REF (a git worktree), in one run")
+    parser.add_argument("--envpool-python", default="/tmp/envpool-venv/bin/python", help="a python with envpool")
+    parser.add_argument("--default-tasks", nargs="*", default=[], help="--against: these tasks on ppo=default too")
     parser.add_argument("--worker", nargs=3, metavar=("KIND", "TASK", "N"), help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--wait-go", action="store_true", help=argparse.SUPPRESS)
@@ -842,6 +1019,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.demo is not None:
         run_demo(args.out.resolve(), args.demo)
         return
+    if args.against:
+        steps = args.steps or AGAINST_TRAIN_STEPS
+        run_against(args.against, args.tasks, args.ppo, args.default_tasks, args.envpool_python, args.out, steps)
+        return
     if args.presets:
         out = args.out.resolve().with_name("presets.json")
         run_presets(args.presets, args.tasks, args.steps or TRAIN_STEPS, args.rounds, out)
@@ -850,7 +1031,7 @@ def main(argv: list[str] | None = None) -> None:
         run_lean(args.tasks[0], args.steps or TRAIN_STEPS, args.lean, args.out.resolve().with_name("lean.json"))
         return
     if args.profile:
-        run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS))
+        run_profile(args.profile, args.steps or (QUICK_STEPS if args.quick else PROFILE_STEPS), args.ppo)
         return
     steps = args.steps or (QUICK_STEPS if args.quick else TRAIN_STEPS)
     raw_steps = args.raw_steps or (QUICK_STEPS if args.quick else RAW_STEPS)
