@@ -151,12 +151,13 @@ stage_skills() {
 import sys
 from pathlib import Path
 
+from skill_builder.learn.jobs import threshold_skill
 from skill_builder.store.layout import scratch_dirs, skills_dir
 from skill_builder.store.records import read_record
 
 store = Path(sys.argv[1])
 for folder in scratch_dirs(store, "*"):
-    name = read_record(folder).snapshots.get("0.9")
+    name = threshold_skill(read_record(folder), 0.9)  # its 0.9 snapshot, or its skill if it stopped there
     skill = skills_dir(store) / (name or "")
     if name and skill.is_dir():
         print(skill.relative_to(Path.cwd()) if skill.is_relative_to(Path.cwd()) else skill)
