@@ -85,6 +85,20 @@ def test_the_mt10_preset_is_the_calibrated_one_and_its_records_serve_it(tmp_path
     assert committed.config_hash == hash_of("mt10")
 
 
+def test_study_v3_reuses_the_calibration_records_under_their_hash(tmp_path) -> None:
+    """experiment=study_v3 (docs/study_v3.md) runs its scratch runs with the settings the
+    calibration's rollout10k records were made with: the same config hash, every task."""
+    from skill_builder.config import compose_config
+    from skill_builder.learn.jobs import Settings
+    from skill_builder.store.records import read_record
+
+    settings = Settings.from_cfg(compose_config(["experiment=study_v3", f"store={tmp_path}"]))
+    hashes = {
+        read_record(d).config_hash for d in (ROOT / "results/calibration/rollout10k/runs").glob("scratch__*/seed*")
+    }
+    assert hashes == {settings.hash_for("scratch")} and len(settings.tasks) == 10
+
+
 def test_the_cost_estimate_stands_on_the_measured_scratch_costs() -> None:
     """`estimate_cost.py --scratch-from` charges the scratch stage what the committed MT10 runs
     spent (an unreached seed at the whole budget), on a fresh clone (no bench JSON)."""
