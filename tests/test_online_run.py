@@ -128,3 +128,25 @@ def test_an_online_run_from_a_library_probes_and_races_its_skill(tiny_scratch_st
     assert [a.base for a in drawer.attempts] == ["reach-v3", "scratch"]
     assert summary.totals.library_tasks == 1 and summary.order == ["reach-v3", "drawer-close-v3"]
     assert summary.totals.env_steps == drawer.env_steps == sum(a.env_steps for a in drawer.attempts)
+
+
+def test_the_held_out_check_evaluates_each_skill_once_per_goal(online_run, tmp_path) -> None:
+    """tools/held_out.py on the online run's skills: one episode per goal variation in each
+    mode, its steps counted, each skill cached by its key (a rerun evaluates nothing)."""
+    import importlib.util
+
+    from .conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("held_out", ROOT / "tools" / "held_out.py")
+    held_out = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(held_out)
+    store = copy_store(online_run[0], tmp_path / "store")
+    assert held_out.main([str(store), "--rules", "online", "--goals", "2"]) == 0
+    frame = pd.read_csv(store / "held_out.csv")
+    assert sorted(frame.task) == ["drawer-close-v3", "reach-v3"]
+    assert frame.stochastic.between(0, 1).all() and (frame.env_steps == 2 * 2 * 500).all()
+    cached = sorted((store / "held_out").glob("*.json"))
+    assert len(cached) == 2
+    before = [p.stat().st_mtime for p in cached]
+    assert held_out.main([str(store), "--rules", "online", "--goals", "2"]) == 0
+    assert [p.stat().st_mtime for p in cached] == before
