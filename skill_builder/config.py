@@ -338,7 +338,7 @@ class RaceConfig:
     # half of the arms still running stops; the rungs are also where the race looks for a winner
     first_rung: int = checked(25_000, positive("a positive step count"))
     # the first rung of each target's race at this share of the target's scratch cost instead
-    # (the censored mean over its scratch runs; at least a rollout): tasks whose scratch costs
+    # (the censored mean over its scratch runs; in whole rollouts): tasks whose scratch costs
     # differ tenfold, as MT10's do, are raced at comparable points of their learning (null: off)
     first_rung_share: float | None = checked(None, within(0, 1, "(]", " or null (off)"))
     factor: float = checked(2.0, Check(lambda v: v > 1, "{key}={value} must be > 1 (the rungs grow geometrically)"))

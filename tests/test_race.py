@@ -342,7 +342,7 @@ def test_each_targets_first_rung_can_be_a_share_of_its_scratch_cost(tiny_scratch
     cost = scratch_cost(settings, "reach-v3")  # the tiny run never reached 0.9: its steps, censored
     assert cost == 5000
     assert first_rung(settings, "reach-v3", RaceConfig(first_rung=3000)) == 3000
-    assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.5)) == 2500
+    assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.5)) == 3000  # whole rollouts of 1,000
     assert first_rung(settings, "reach-v3", RaceConfig(first_rung_share=0.05)) == 1000  # a rollout at least
     assert first_rung(settings, "window-open-v3", RaceConfig(first_rung=3000, first_rung_share=0.5)) == 3000
 

@@ -173,12 +173,12 @@ def add_seeds(dispatcher: Dispatcher, rule: SeedRule, extra: Extra, tree_runs: T
 
 def first_rung(settings: Settings, target: str, cfg: RaceConfig) -> float:
     """The first rung of `target`'s race: `race.first_rung`, or with `race.first_rung_share` that
-    share of the target's scratch cost (at least one rollout; `first_rung` without scratch runs)."""
+    share of the target's scratch cost, rounded up to whole rollouts (`first_rung` without scratch runs)."""
     cost = scratch_cost(settings, target) if cfg.first_rung_share is not None else None
     if cost is None:
         return float(cfg.first_rung)
-    rollout = settings.ppo.n_envs * settings.ppo.n_steps
-    return float(max(rollout, math.ceil(cfg.first_rung_share * cost)))
+    rollout = settings.ppo.n_envs * settings.ppo.n_steps  # a run pauses at a rollout's end anyway
+    return float(rollout * max(1, math.ceil(cfg.first_rung_share * cost / rollout)))
 
 
 def run_races(dispatcher: Dispatcher, races: list[Race], cfg: RaceConfig, key: Key) -> None:
