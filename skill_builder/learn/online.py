@@ -118,8 +118,8 @@ def run_online(
         mine = {h: probes[(h, task)] for h in run.held}
         arms = [*choose_candidates(mine, rule), SCRATCH]
         log.info("online: %s; arms %s (probes %s)", task, ", ".join(arms), _probe_text(mine))
-        settled = _race(run, task, arms)
-        _keep(run, task, arms, settled, mine)
+        settled, records = _race(run, task, arms)
+        _keep(run, task, records, settled, mine)
     summary = _summary(run, start, evaluation, time.time() - started)
     write_summary(root, summary)
     return summary
@@ -165,8 +165,9 @@ def _probe_text(probes: dict[str, Probe]) -> str:
     return ", ".join(f"{h} {s:.2f}/{r:.0f}" for h, (s, r) in probes.items()) or "none held"
 
 
-def _race(run: _Run, task: str, arms: list[str]) -> Settled:
-    """Run the race of `arms` on `task` until `settle` needs nothing more; mark the stopped arms outrun."""
+def _race(run: _Run, task: str, arms: list[str]) -> tuple[Settled, dict[str, RunRecord]]:
+    """Run the race of `arms` on `task` until `settle` needs nothing more; mark the stopped arms
+    outrun. The settled race and the arms' records it was settled on."""
     while True:
         records = {a: run.record(a, task) for a in arms}
 
@@ -180,13 +181,14 @@ def _race(run: _Run, task: str, arms: list[str]) -> Settled:
     for arm in arms:
         record, folder = records[arm], run.key(arm, task).folder(run.settings)
         if record.outcome == "paused" and settled.given[arm] <= record.env_steps:
-            write_record(folder, replace(record, outcome=OUTRUN, stopped_by=settled.why[arm]), read_curve(folder))
-    return settled
+            records[arm] = replace(record, outcome=OUTRUN, stopped_by=settled.why[arm])
+            write_record(folder, records[arm], read_curve(folder))
+    return settled, records
 
 
-def _keep(run: _Run, task: str, arms: list[str], settled: Settled, probes: dict[str, Probe]) -> None:
+def _keep(run: _Run, task: str, records: dict[str, RunRecord], settled: Settled, probes: dict[str, Probe]) -> None:
     """Keep the winner's skill in the run's library, and the task's result with every arm and probe."""
-    records = {a: run.record(a, task) for a in arms}
+    arms = list(records)
     winner = settled.winner(records)
     won = records[winner]
     reached = won.cost is not None and settled.given[winner] >= won.cost
